@@ -1,0 +1,83 @@
+"""Scenario files: TOML (read with the standard library's ``tomllib``), written atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+
+from .model import Bridge, Pass, Physics, Scenario, Sensor, Vehicle
+from .roughness import Roughness
+
+__all__ = ["load", "save", "from_dict", "atomic_write"]
+
+_SECTIONS = {"bridge": Bridge, "vehicle": Vehicle, "sensor": Sensor, "physics": Physics}
+
+
+def from_dict(data: dict) -> Scenario:
+    """A :class:`Scenario` from the plain data of :meth:`Scenario.to_dict` (or a TOML file).
+
+    Unknown keys raise ``ValueError`` naming them, so a typo in a file is not silently ignored.
+    """
+    data = dict(data)
+    kwargs = {}
+    for key, cls in _SECTIONS.items():
+        if key in data:
+            section = data.pop(key)
+            try:
+                kwargs[key] = cls(**section)
+            except TypeError as exc:
+                raise ValueError(f"[{key}]: {exc}") from None
+    if "passes" in data:
+        try:
+            kwargs["passes"] = tuple(Pass(**p) for p in data.pop("passes"))
+        except TypeError as exc:
+            raise ValueError(f"[[passes]]: {exc}") from None
+    if "roughness" in data:
+        kwargs["roughness"] = Roughness.from_spec(data.pop("roughness"))
+    allowed = {"name", "approach_length_m", "departure_length_m", "solver_step_s"}
+    unknown = set(data) - allowed
+    if unknown:
+        raise ValueError(f"unknown scenario keys {sorted(unknown)}; allowed: "
+                         f"{sorted(allowed | set(_SECTIONS) | {'passes', 'roughness'})}")
+    kwargs.update(data)
+    return Scenario(**kwargs)
+
+
+def load(path) -> Scenario:
+    """Read a scenario from a TOML file."""
+    path = Path(path)
+    with path.open("rb") as fh:
+        try:
+            data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def save(scenario: Scenario, path) -> Path:
+    """Write ``scenario`` to a TOML file, atomically."""
+    import tomli_w
+    text = tomli_w.dumps(scenario.to_dict())
+    return atomic_write(path, text)
+
+
+def atomic_write(path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename: never half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,2 @@
+class Run: pass
+def run(*a, **k): raise NotImplementedError
