@@ -135,7 +135,12 @@ class ReferenceEngine(Engine):
     ----------
     substeps : int
         Internal Newmark steps per sensor sample when the scenario leaves ``solver_step_s``
-        unset.
+        unset (the step h of the coarse run when extrapolating).
+    extrapolate : bool
+        Run at h and h/2 and Richardson-extrapolate every continuous channel, which turns the
+        O(h^2) Newmark error into O(h^4). The estimator's double integration amplifies slow
+        acceleration errors about a hundredfold, so plain Newmark at h = 0.5 ms already costs
+        about 1 % in err2 on the paper's case; extrapolated at h = 1 ms it costs < 0.01 %.
     beam_rate_hz : float
         Rate [Hz] of the nodal-displacement truth channel kept for visualization.
     """
@@ -143,12 +148,13 @@ class ReferenceEngine(Engine):
     name = "reference"
     supports = frozenset({"convective_term", "interaction", "contact"})
 
-    def __init__(self, substeps: int = 2, beam_rate_hz: float = 100.0):
+    def __init__(self, substeps: int = 1, extrapolate: bool = True, beam_rate_hz: float = 100.0):
         if not (isinstance(substeps, int) and substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1; got {substeps!r}")
         if not beam_rate_hz > 0:
             raise ValueError(f"beam_rate_hz must be > 0; got {beam_rate_hz!r}")
         self.substeps = substeps
+        self.extrapolate = bool(extrapolate)
         self.beam_rate_hz = beam_rate_hz
         self._models: dict = {}
 
@@ -166,13 +172,6 @@ class ReferenceEngine(Engine):
 
     # ------------------------------------------------------------------ time stepping
     def _simulate(self, sc, pass_index: int) -> Record:
-        beam = self.model(sc.bridge)
-        ps = sc.passes[pass_index]
-        v = ps.speed_m_s
-        m = sc.vehicle.mass_kg + ps.added_mass_kg
-        k, c = sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m
-        phys = sc.physics
-        t_sensor = sample_times(sc, pass_index)
         dt_sensor = 1.0 / sc.sensor.sampling_rate_hz
         if sc.solver_step_s is None:
             sub = self.substeps
@@ -181,7 +180,35 @@ class ReferenceEngine(Engine):
             if abs(dt_sensor / sub - sc.solver_step_s) > 1e-6 * sc.solver_step_s:
                 raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
                                  f"got {sc.solver_step_s}")
-        h = dt_sensor / sub
+        if not self.extrapolate:
+            return self._march(sc, pass_index, sub)
+        coarse = self._march(sc, pass_index, sub)
+        fine = self._march(sc, pass_index, 2 * sub)
+        if fine.truth["lift_off"].any() or coarse.truth["lift_off"].any():
+            fine.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
+            fine.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
+            return fine
+        # Newmark's average-acceleration rule is symmetric: its global error expands in even
+        # powers of h, so (4 y_{h/2} - y_h) / 3 removes the h^2 term (Richardson).
+        fine.acc = (4.0 * fine.acc - coarse.acc) / 3.0
+        for key, val in fine.truth.items():
+            if key not in ("lift_off", "beam_x", "beam_t"):
+                fine.truth[key] = (4.0 * val - coarse.truth[key]) / 3.0
+        fine.meta["extrapolated"] = True
+        fine.meta["solver_step_s"] = coarse.meta["solver_step_s"]
+        fine.meta["integrator"] += f", Richardson-extrapolated from steps h and h/2 (h = {coarse.meta['solver_step_s']:.3g} s)"
+        return fine
+
+    def _march(self, sc, pass_index: int, sub: int) -> Record:
+        """One Newmark run at ``sub`` internal steps per sensor sample."""
+        beam = self.model(sc.bridge)
+        ps = sc.passes[pass_index]
+        v = ps.speed_m_s
+        m = sc.vehicle.mass_kg + ps.added_mass_kg
+        k, c = sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m
+        phys = sc.physics
+        t_sensor = sample_times(sc, pass_index)
+        h = 1.0 / sc.sensor.sampling_rate_hz / sub
         n_steps = (t_sensor.size - 1) * sub
         t = np.arange(n_steps + 1) * h
         x = -sc.approach_length_m + v * t
@@ -222,106 +249,99 @@ class ReferenceEngine(Engine):
         mg = m * GRAVITY
         unilateral = phys.contact == "unilateral"
         interaction = phys.interaction
+        relax_a = (c / h - k / 2) / (c / h + k / 2)   # flying wheel: k e + c de/dt = m g
+        relax_b = mg / (c / h + k / 2)
+        Rl, vRpl = R.tolist(), (v * Rp).tolist()
+        al, bl = alpha.tolist(), beta.tolist()
 
         Y = np.zeros((2, nm))                         # bridge modal (q, q'), at rest
-        Q = np.zeros((n_steps + 1, nm))
-        f_prev = np.zeros((2, nm))                    # H * phi * F of the previous step
-        u, ud = R[0], 0.0                             # static equilibrium over R(x0), at rest
-        w, wd = R[0], v * Rp[0]
+        zero = np.zeros((2, nm))
+        f_prev = zero                                 # H phi F of the previous step
+        u, ud = Rl[0], 0.0                            # static equilibrium over R(x0), at rest
+        w, wd = Rl[0], vRpl[0]
         fs = k * (u - w) + c * (ud - wd)
         udd = -fs / m
         F = -mg + fs if interaction else -mg
         if on[0]:
             f_prev = Hphi[0] * F
-        out = np.empty((5, n_steps + 1))              # u, u', u'', w, F
+        n_out = t_sensor.size
+        out = np.empty((5, n_out))                    # u, u', u'', w, F at the sensor samples
         out[:, 0] = u, ud, udd, w, F
-        lift = np.zeros(n_steps + 1)
+        Qs = np.zeros((n_out, nm))
+        lift = np.zeros(n_out)
         flying = False
         e_rel = ed_rel = 0.0                          # u_v - w and its rate while the wheel flies
-
-        for n in range(1, n_steps + 1):
-            ut = u + h * ud + bh * udd
-            udt = ud + gh * udd
-            if n < first_on:                          # rigid approach: bridge untouched
-                wp, wdp, a_n, b_n = 0.0, 0.0, 0.0, 0.0
-            else:
-                Y = G0 * Y[0] + G1 * Y[1] + f_prev
-                f_prev = 0.0
-                if n <= last_on:
-                    i = n - first_on
-                    wp, wdp = rows[i] @ Y.reshape(-1)
-                    a_n, b_n = alpha[i], beta[i]
-                else:                                 # departure: bridge vibrates freely
-                    wp, wdp, a_n, b_n = 0.0, 0.0, 0.0, 0.0
-            wp += R[n]
-            wdp += v * Rp[n]
-            if flying:                                # free flight of body and massless wheel
-                e_new, ed_new = self._relax(m, k, c, e_rel, ed_rel, h)
-                if ut - bh * GRAVITY - e_new > wp:
-                    e_rel, ed_rel = e_new, ed_new
-                    fs, F, udd = mg, 0.0, -GRAVITY
-                else:
-                    flying = False                    # landed: this step is solved in contact
-            if not flying:
-                fst = k * (ut - wp) + c * (udt - wdp)
-                if interaction:                       # F = -m g + f_s acts on the bridge
+        n = 0
+        for j in range(1, n_out):
+            for _ in range(sub):
+                n += 1
+                ut = u + h * ud + bh * udd            # Newmark predictors of the sprung mass
+                udt = ud + gh * udd
+                wp, wdp, a_n, b_n = Rl[n], vRpl[n], 0.0, 0.0
+                if n >= first_on:                     # the bridge moves: trapezoidal modal step
+                    Y = G0 * Y[0] + G1 * Y[1] + f_prev
+                    f_prev = zero
+                    if n <= last_on:
+                        i = n - first_on
+                        wb, wdb = (rows[i] @ Y.reshape(-1)).tolist()
+                        wp += wb
+                        wdp += wdb
+                        a_n, b_n = al[i], bl[i]
+                if flying:                            # free flight of body and massless wheel
+                    e_new = relax_a * e_rel + relax_b
+                    if ut - bh * GRAVITY - e_new > wp:
+                        e_rel, ed_rel = e_new, (mg - k * e_new) / c
+                        fs, F, udd = mg, 0.0, -GRAVITY
+                    else:
+                        flying = False                # landed: solve this step in contact
+                if not flying:
+                    fst = k * (ut - wp) + c * (udt - wdp)
                     kb = k * a_n + c * b_n
-                    fs = (fst + kb * mg) / (1.0 + kap / m + kb)
-                    F = -mg + fs
-                else:                                 # moving force: F = -m g, bridge uncoupled
-                    F = -mg
-                    fs = (fst - (k * a_n + c * b_n) * F) / (1.0 + kap / m)
-                if unilateral and F > 0.0:            # the deck would pull: the wheel lifts off
-                    flying = True
-                    e_rel, ed_rel = self._relax(m, k, c, u - w, ud - wd, h)
-                    fs, F, udd = mg, 0.0, -GRAVITY
+                    if interaction:                   # F = -m g + f_s acts on the bridge
+                        fs = (fst + kb * mg) / (1.0 + kap / m + kb)
+                        F = -mg + fs
+                    else:                             # moving force: F = -m g, bridge uncoupled
+                        F = -mg
+                        fs = (fst - kb * F) / (1.0 + kap / m)
+                    if unilateral and F > 0.0:        # the deck would pull: the wheel lifts off
+                        flying = True
+                        e_rel = relax_a * (u - w) + relax_b
+                        ed_rel = (mg - k * e_rel) / c
+                        fs, F, udd = mg, 0.0, -GRAVITY
+                    else:
+                        udd = -fs / m
+                u, ud = ut + bh * udd, udt + gh * udd
+                if first_on <= n <= last_on and F != 0.0:
+                    f_prev = Hphi[n - first_on] * F
+                    Y = Y + f_prev
+                    w, wd = wp + a_n * F, wdp + b_n * F
                 else:
-                    udd = -fs / m
-            if first_on <= n <= last_on and F != 0.0:
-                i = n - first_on
-                df = Hphi[i] * F
-                Y = Y + df
-                f_prev = df
-                w = wp + a_n * F
-                wd = wdp + b_n * F
-            else:
-                w, wd = wp, wdp
-            if flying:
-                w = ut + bh * udd - e_rel
-                wd = udt + gh * udd - ed_rel
-            u, ud = ut + bh * udd, udt + gh * udd
-            out[:, n] = u, ud, udd, w, F
-            lift[n] = flying
-            if n >= first_on:
-                Q[n] = Y[0]
+                    w, wd = wp, wdp
+                if flying:
+                    w, wd = u - e_rel, ud - ed_rel
+            out[:, j] = u, ud, udd, w, F
+            lift[j] = flying
+            Qs[j] = Y[0]
 
         if not (np.all(np.isfinite(out)) and np.all(np.isfinite(Y))):
             bad = int(np.argmax(~np.all(np.isfinite(out), axis=0)))
-            raise EngineError(f"reference: non-finite state at t = {t[bad]:.4f} s")
-        s = slice(0, None, sub)
-        xs = x[s]
+            raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
+        xs = x[::sub]
         phi_s, _ = beam.shapes_at(xs)
-        Qs = Q[s]
         phi_mid, _ = beam.shapes_at(np.array([beam.span / 2]))
-        beam_every = max(1, int(round(1.0 / (self.beam_rate_hz * h))))
+        beam_every = max(1, int(round(sc.sensor.sampling_rate_hz / self.beam_rate_hz)))
         truth = {
-            "vehicle_disp": out[0, s], "vehicle_vel": out[1, s], "contact_disp": out[3, s],
-            "bridge_disp": np.einsum("km,km->k", phi_s, Qs), "contact_force": out[4, s],
-            "midspan_disp": Qs @ phi_mid[0], "lift_off": lift[s],
-            "beam_x": beam.node_x, "beam_t": t[::beam_every],
-            "beam_disp": beam.nodal_displacements(Q[::beam_every]),
+            "vehicle_disp": out[0], "vehicle_vel": out[1], "contact_disp": out[3],
+            "bridge_disp": np.einsum("km,km->k", phi_s, Qs), "contact_force": out[4],
+            "midspan_disp": Qs @ phi_mid[0], "lift_off": lift,
+            "beam_x": beam.node_x, "beam_t": t_sensor[::beam_every],
+            "beam_disp": beam.nodal_displacements(Qs[::beam_every]),
         }
         meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,
                 "integrator": "Newmark average acceleration (trapezoidal, modal)",
                 "n_elements": beam.n_elements,
                 "physics": {"convective_term": phys.convective_term,
                             "interaction": phys.interaction, "contact": phys.contact},
-                "lift_off_fraction": float(lift[s].mean())}
-        return Record(t=t_sensor, x=xs, acc=out[2, s], truth=truth, meta=meta)
+                "lift_off_fraction": float(lift.mean())}
+        return Record(t=t_sensor, x=xs, acc=out[2], truth=truth, meta=meta)
 
-    @staticmethod
-    def _relax(m, k, c, e, ed, h):
-        """One trapezoidal step of the flying massless wheel, k e + c de/dt = m g."""
-        mg = m * GRAVITY
-        e_new = (e * (c / h - k / 2) + mg) / (c / h + k / 2)
-        return e_new, (mg - k * e_new) / c
