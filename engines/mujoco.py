@@ -1,0 +1,429 @@
+"""The MuJoCo engine: a ``flexcomp dim="1"`` elastic-rod bridge with a co-simulated sprung mass.
+
+Model (DESIGN.md, "Physics conventions" and "Facts about the engines")
+-----------------------------------------------------------------------
+* Bridge: one ``flexcomp type="grid" dim="1"`` discrete elastic rod (MuJoCo 4.0's replacement of
+  ``<composite>`` and the cable plugin) of ``n_elements * segments_per_element`` edges along x.
+  Its circular section (radius :attr:`MujocoEngine.rod_radius_m`) and Young's modulus are chosen
+  so that E I equals the bridge's EI; the rod stores the bending energy k |kappa b|^2 with
+  k = EI / (l0 + l1) per interior vertex, i.e. the rotational stiffness EI / l of the usual
+  lumped-mass finite-difference beam. Every vertex carries the mass m-bar l (``flexcomp mass``).
+* Simply supported ends: the two end points are pinned (fixed in position, free to rotate: the
+  rod stores no bending energy at its end vertices, so the end moments vanish). The generated
+  horizontal slide joints of the interior vertices are removed from the spec, leaving one
+  vertical slide per vertex: linear beam theory has no axial motion, the rod needs no stretch
+  constraint, and with no axial degree of freedom the span needs no roller (no equality
+  constraint at all, so no ``solimp`` softness lowers f1). The per-edge twist bodies are removed
+  too: planar bending never excites torsion, and without them the rod is the raw 1D flex of the
+  MuJoCo docs (identical stiffness, measured: the bending stiffness matrix is EI / l^3 times the
+  (1, -4, 6, -4, 1) stencil, with no coupling to twist). Beam bodies take ``gravcomp="1"``: no
+  dead-load sag.
+* Damping: Rayleigh C = a M + b K fitted to ``damping_ratio`` in the rod model's own modes 1 and 2
+  (measured, see below). The a M half is joint damping a m_i on each vertical slide; the b K half
+  is the rod's elasticity ``damping``. MuJoCo's ``discrete`` integrator (needed for rod elasticity)
+  is an implicit-in-velocity Euler step whose effective inertia M + hD + h^2 K adds exactly h K of
+  stiffness-proportional damping, so the rod gets ``damping = b - h``; when the step exceeds b
+  (b is about 0.6 ms on the paper's bridge) the excess h - b is given back by an explicit force
+  (h - b) K du/dt (stable: its scalar step map has spectral radius < 1 at every frequency).
+* Vehicle: a body on a vertical slide (gravity on; u_v = its slide coordinate, measured from the
+  static equilibrium). Each step the suspension force is computed from the state: the wheel
+  follows w = u_b(x) + R(x) with the exact kinematics dw/dt = du_b/dt + v du_b/dx + v R'(x)
+  (u_b and its rates interpolated from the rod's vertices, R and R' from the roughness),
+  f_s = k (u_v - w) + c (du_v/dt - dw/dt) [+ m g preload]; m g - f_s is applied to the vehicle
+  and the contact force F = -m g + f_s (paper eq. 6) to the rod's vertices through the same
+  interpolation weights (``qfrc_applied``: the vertices are slide-only bodies, so this is
+  ``mj_applyFT`` at the vertex, and the weights are the contact point's Jacobian), so the
+  coupling is work-consistent. Rigid approach and departure: R only.
+* Interpolation of the rod between its vertices: a C1 cubic (Hermite with central-difference
+  vertex slopes, odd reflection at the pinned supports), so that the convective term v du_b/dx
+  is continuous; ``interpolation="linear"`` is the piecewise-linear alternative.
+* The recorded acceleration is the continuous d2u_v/dt2 = -f_s / m at the sample time (the
+  discrete integrator's ``qacc`` is a one-step velocity difference instead).
+* Natural frequencies are measured on the compiled model: its mass matrix (``mj_fullM``) and the
+  stiffness of its passive forces (central finite differences of ``qfrc_passive`` in ``qpos``);
+  :meth:`MujocoEngine.modal_damping` reads frequencies and damping ratios off the discrete step
+  map (``mjd_transitionFD``) at a given timestep.
+
+Errors: a missing ``mujoco`` raises ``EngineUnavailable`` (from ``engines.get``); a run that goes
+unstable (MuJoCo's bad-state warnings, a non-finite state, a bridge holding more energy than the
+wheel put into it, a runaway vehicle) raises ``EngineError``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import Engine, EngineError, Record, sample_times, versions_of
+
+try:
+    import mujoco
+except ImportError as exc:  # pragma: no cover - engines.get reports this as EngineUnavailable
+    from .base import EngineUnavailable
+    raise EngineUnavailable(f"engine 'mujoco' needs the package 'mujoco' ({exc}); "
+                            "install it with `pip install mujoco`") from exc
+
+__all__ = ["MujocoEngine", "RodModel"]
+
+GRAVITY = 9.81
+_BAD_STATE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
+
+
+def _mjcf(bridge, n_seg: int, radius: float, timestep: float, rod_damping: float) -> str:
+    """The MJCF text of the bridge rod (before the spec edits of :func:`_build_spec`)."""
+    le = bridge.span_m / n_seg
+    young = bridge.flexural_rigidity_N_m2 / (math.pi * radius**4 / 4.0)
+    mass = bridge.mass_per_length_kg_m * le * (n_seg + 1)       # flexcomp splits it per point
+    return f"""<mujoco model="vbi-bridge">
+  <option timestep="{timestep!r}" integrator="discrete" solver="Newton" gravity="0 0 {-GRAVITY!r}"/>
+  <worldbody>
+    <flexcomp name="deck" type="grid" dim="1" count="{n_seg + 1} 1 1" spacing="{le!r} 1 1"
+              pos="{bridge.span_m / 2.0!r} 0 0" mass="{mass!r}" radius="{radius!r}" rgba=".6 .6 .65 1">
+      <contact contype="0" conaffinity="0" selfcollide="none"/>
+      <elasticity young="{young!r}" poisson="0.3" damping="{rod_damping!r}"/>
+      <pin id="0 {n_seg}"/>
+    </flexcomp>
+  </worldbody>
+</mujoco>"""
+
+
+def _build_spec(bridge, n_seg, radius, timestep, rod_damping, slide_damping=0.0, vehicle_mass=None):
+    """An ``MjSpec`` of the rod (vertical slides only, no twist bodies) and optionally the vehicle."""
+    spec = mujoco.MjSpec.from_string(_mjcf(bridge, n_seg, radius, timestep, rod_damping))
+    for body in list(spec.bodies):
+        if body.name.startswith("deck_twist"):
+            spec.delete(body)
+        elif body.name.startswith("deck_"):
+            body.gravcomp = 1.0
+            for joint in list(body.joints):
+                if abs(joint.axis[2]) < 0.5:
+                    spec.delete(joint)
+                else:
+                    joint.name = f"{body.name}_z"
+                    joint.damping = slide_damping
+    if vehicle_mass is not None:
+        car = spec.worldbody.add_body(name="vehicle", pos=[0.0, -3.0, 1.0])
+        car.add_joint(name="vehicle_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0])
+        car.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[1.0, 0.5, 0.3], mass=vehicle_mass,
+                     contype=0, conaffinity=0, rgba=[0.8, 0.3, 0.2, 1.0])
+    return spec
+
+
+class RodModel:
+    """The rod bridge of a ``Bridge`` as MuJoCo builds it, linearized about its straight shape.
+
+    Attributes
+    ----------
+    n_segments : int
+        Rod edges (vertices - 1); the interior vertices are the degrees of freedom.
+    node_x : ndarray
+        Vertex positions [m], supports included.
+    mass, stiffness : ndarray
+        Mass matrix (``mj_fullM``) and passive-force stiffness (finite differences of
+        ``qfrc_passive``) of the interior vertices' vertical slides, measured on the compiled model.
+    omega : ndarray
+        Natural circular frequencies [rad/s] of (mass, stiffness), ascending.
+    rayleigh_alpha, rayleigh_beta : float
+        C = alpha M + beta K fitted to ``damping_ratio`` in modes 1 and 2 of this model.
+    """
+
+    def __init__(self, bridge, n_segments: int, radius: float):
+        import scipy.linalg
+
+        self.bridge = bridge
+        self.n_segments = n_segments
+        self.radius = radius
+        self.le = bridge.span_m / n_segments
+        model = _build_spec(bridge, n_segments, radius, 1e-3, 0.0).compile()
+        if model.nv != n_segments - 1:
+            raise EngineError(f"mujoco: the rod compiled to {model.nv} dofs, expected {n_segments - 1}")
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        mass = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, mass)
+        eps = 1e-7 * bridge.span_m
+        stiff = np.zeros((model.nv, model.nv))
+        for i in range(model.nv):              # central differences of the passive force
+            cols = []
+            for sign in (1.0, -1.0):
+                data.qpos[:] = model.qpos0
+                data.qpos[i] += sign * eps
+                mujoco.mj_forward(model, data)
+                cols.append(data.qfrc_passive.copy())
+            stiff[:, i] = -(cols[0] - cols[1]) / (2 * eps)
+        self.mass = mass
+        self.stiffness = 0.5 * (stiff + stiff.T)
+        lam, vec = scipy.linalg.eigh(self.stiffness, self.mass)
+        if lam[0] <= 0:
+            raise EngineError("mujoco: the rod model is not positive definite (check the supports)")
+        self.omega = np.sqrt(lam)
+        self.modes = vec
+        w1, w2 = self.omega[0], self.omega[1]
+        xi = bridge.damping_ratio
+        self.rayleigh_alpha = 2 * xi * w1 * w2 / (w1 + w2)
+        self.rayleigh_beta = 2 * xi / (w1 + w2)
+
+    @property
+    def node_x(self) -> np.ndarray:
+        return np.linspace(0.0, self.bridge.span_m, self.n_segments + 1)
+
+    def weights(self, x: np.ndarray, cubic: bool = True):
+        """Interpolation weights of u_b(x) on the interior vertices.
+
+        Returns ``(idx, n, dn)``, each of shape (len(x), 4): the dof index of each weight (0 where
+        unused), u_b(x) = sum n * q[idx] and du_b/dx = sum dn * q[idx]. Zero off the bridge.
+        """
+        x = np.asarray(x, dtype=float)
+        ns, le = self.n_segments, self.le
+        on = (x >= 0.0) & (x <= self.bridge.span_m)
+        e = np.clip(np.floor(x / le).astype(int), 0, ns - 1)
+        s = np.clip(x / le - e, 0.0, 1.0)
+        nodes = e[:, None] + np.arange(-1, 3)[None, :]          # vertices e-1, e, e+1, e+2
+        if cubic:
+            # Hermite on [e, e+1] with vertex slopes (z[j+1] - z[j-1]) / 2l (Catmull-Rom)
+            h00, h10 = 1 - 3 * s**2 + 2 * s**3, s - 2 * s**2 + s**3
+            h01, h11 = 3 * s**2 - 2 * s**3, -s**2 + s**3
+            d00, d10 = (-6 * s + 6 * s**2) / le, (1 - 4 * s + 3 * s**2) / le
+            d01, d11 = (6 * s - 6 * s**2) / le, (-2 * s + 3 * s**2) / le
+            n = np.stack([-0.5 * h10, h00 - 0.5 * h11, h01 + 0.5 * h10, 0.5 * h11], axis=1)
+            dn = np.stack([-0.5 * d10, d00 - 0.5 * d11, d01 + 0.5 * d10, 0.5 * d11], axis=1)
+        else:
+            z = np.zeros_like(s)
+            n = np.stack([z, 1 - s, s, z], axis=1)
+            dn = np.stack([z, -np.ones_like(s) / le, np.ones_like(s) / le, z], axis=1)
+        # simply supported ends: z[0] = z[ns] = 0 and odd reflection z[-1] = -z[1], z[ns+1] = -z[ns-1]
+        n, dn = n.copy(), dn.copy()
+        for col in range(4):
+            lo = nodes[:, col] == -1
+            hi = nodes[:, col] == ns + 1
+            for mask, mirror in ((lo, 1), (hi, ns - 1)):
+                if not mask.any():
+                    continue
+                rows = np.nonzero(mask)[0]
+                target = np.nonzero(nodes[rows] == mirror)[1]
+                n[rows, target] -= n[rows, col]
+                dn[rows, target] -= dn[rows, col]
+                n[rows, col] = 0.0
+                dn[rows, col] = 0.0
+        support = (nodes == 0) | (nodes == ns)
+        n[support] = 0.0
+        dn[support] = 0.0
+        n[~on] = 0.0
+        dn[~on] = 0.0
+        idx = np.clip(nodes - 1, 0, ns - 2)                      # vertex j -> dof j - 1
+        return idx, n, dn
+
+
+class MujocoEngine(Engine):
+    """The MuJoCo engine (see the module docstring).
+
+    Parameters
+    ----------
+    segments_per_element : int
+        Rod edges per bridge element (``Bridge.n_elements``); 1 = the same mesh as the FE models.
+    interpolation : {"cubic", "linear"}
+        How u_b is read between the rod's vertices at the contact point.
+    rod_radius_m : float
+        Radius of the rod's circular section (rendering only: E is set so that E I = EI).
+    beam_rate_hz : float
+        Rate [Hz] of the vertex-displacement truth channel kept for visualization.
+
+    Attributes
+    ----------
+    default_step_s : float
+        Integration step used when ``Scenario.solver_step_s`` is None.
+    """
+
+    name = "mujoco"
+    default_step_s = 5e-4
+
+    def __init__(self, segments_per_element: int = 1, interpolation: str = "cubic",
+                 rod_radius_m: float = 0.5, beam_rate_hz: float = 100.0):
+        if not (isinstance(segments_per_element, int) and segments_per_element >= 1):
+            raise ValueError(f"segments_per_element must be an integer >= 1; got {segments_per_element!r}")
+        if interpolation not in ("cubic", "linear"):
+            raise ValueError(f"interpolation must be 'cubic' or 'linear'; got {interpolation!r}")
+        if not (rod_radius_m > 0 and math.isfinite(rod_radius_m)):
+            raise ValueError(f"rod_radius_m must be a finite number > 0; got {rod_radius_m!r}")
+        if not beam_rate_hz > 0:
+            raise ValueError(f"beam_rate_hz must be > 0; got {beam_rate_hz!r}")
+        self.segments_per_element = segments_per_element
+        self.interpolation = interpolation
+        self.rod_radius_m = float(rod_radius_m)
+        self.beam_rate_hz = beam_rate_hz
+        self._rods: dict = {}
+
+    def versions(self) -> dict:
+        return versions_of("mujoco", "numpy")
+
+    # ------------------------------------------------------------------ model
+    def rod(self, bridge) -> RodModel:
+        """The (cached) linearized rod model of ``bridge``."""
+        if bridge not in self._rods:
+            self._rods[bridge] = RodModel(bridge, bridge.n_elements * self.segments_per_element,
+                                          self.rod_radius_m)
+        return self._rods[bridge]
+
+    def step_size(self, scenario) -> tuple[float, int]:
+        """The integration step h [s] of ``scenario`` and the steps per sensor sample."""
+        dt_sensor = 1.0 / scenario.sensor.sampling_rate_hz
+        h_req = self.default_step_s if scenario.solver_step_s is None else scenario.solver_step_s
+        sub = max(1, int(round(dt_sensor / h_req)))
+        if abs(dt_sensor / sub - h_req) > 1e-6 * h_req:
+            raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; got {h_req}")
+        return dt_sensor / sub, sub
+
+    def build(self, scenario, pass_index: int = 0, timestep: float | None = None):
+        """The compiled ``(MjModel, RodModel, explicit damping)`` of one pass at step ``timestep``."""
+        rod = self.rod(scenario.bridge)
+        h = self.step_size(scenario)[0] if timestep is None else float(timestep)
+        ps = scenario.passes[pass_index]
+        beta = rod.rayleigh_beta
+        spec = _build_spec(scenario.bridge, rod.n_segments, rod.radius, h, max(beta - h, 0.0),
+                           slide_damping=rod.rayleigh_alpha * scenario.bridge.mass_per_length_kg_m * rod.le,
+                           vehicle_mass=scenario.vehicle.mass_kg + ps.added_mass_kg)
+        model = spec.compile()
+        return model, rod, max(h - beta, 0.0)
+
+    def natural_frequencies_hz(self, scenario, count: int = 2) -> np.ndarray:
+        """Bridge frequencies [Hz] of the compiled rod: mj_fullM and the passive-force stiffness."""
+        return self.rod(scenario.bridge).omega[:count] / (2 * math.pi)
+
+    def modal_damping(self, scenario, count: int = 2, timestep: float | None = None):
+        """Frequencies [Hz] and damping ratios of the bridge read off MuJoCo's discrete step map.
+
+        Linearizes one ``mj_step`` of the pass-0 model (``mjd_transitionFD``) at ``timestep``
+        (default: the scenario's step) and converts the bridge eigenvalues lambda = exp(s h) to
+        f = |s| / 2 pi and zeta = -Re s / |s|, lowest first. The explicit damping correction used
+        when h exceeds the Rayleigh beta is included.
+        """
+        model, rod, extra = self.build(scenario, 0, timestep)
+        h = model.opt.timestep
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        nv = model.nv
+        A = np.zeros((2 * nv, 2 * nv))
+        mujoco.mjd_transitionFD(model, data, 1e-7, True, A, None, None, None)
+        nb = rod.n_segments - 1                  # bridge dofs come first, then the vehicle
+        keep = np.r_[0:nb, nv:nv + nb]
+        A = A[np.ix_(keep, keep)]
+        if extra > 0.0:                          # explicit force (h - beta) K v, applied each step
+            Kx = np.zeros_like(A)
+            Kx[nb:, nb:] = h * extra * np.linalg.solve(rod.mass, rod.stiffness)
+            # v+ gets h M^-1 f (first order: the metric factor is ~1 for the low modes)
+            Kx[:nb, nb:] = h * Kx[nb:, nb:]
+            A = A + Kx
+        lam = np.linalg.eigvals(A)
+        s = np.log(lam.astype(complex)) / h
+        s = s[s.imag > 1e-9]
+        order = np.argsort(np.abs(s))
+        s = s[order][:count]
+        return np.abs(s) / (2 * math.pi), -s.real / np.abs(s)
+
+    # ------------------------------------------------------------------ time stepping
+    def _simulate(self, sc, pass_index: int) -> Record:
+        h, sub = self.step_size(sc)
+        model, rod, extra = self.build(sc, pass_index, h)
+        data = mujoco.MjData(model)
+        ps = sc.passes[pass_index]
+        v = ps.speed_m_s
+        m = sc.vehicle.mass_kg + ps.added_mass_kg
+        k, c = sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m
+        mg = m * GRAVITY
+        nb = rod.n_segments - 1
+        iv = model.jnt_dofadr[model.joint("vehicle_z").id]
+        if iv != nb:
+            raise EngineError(f"mujoco: unexpected dof layout (vehicle dof {iv}, bridge dofs {nb})")
+
+        t_sensor = sample_times(sc, pass_index)
+        n_steps = (t_sensor.size - 1) * sub
+        t = np.arange(n_steps + 1) * h
+        x = -sc.approach_length_m + v * t
+        R, Rp = sc.roughness.height(x), sc.roughness.slope(x)
+        L = sc.bridge.span_m
+        on = (x >= 0.0) & (x <= L)
+        idx, wn, wdn = rod.weights(x, cubic=self.interpolation == "cubic")
+        idx_mid, n_mid, _ = rod.weights(np.array([L / 2]), cubic=self.interpolation == "cubic")
+        beam_every = max(1, int(round(1.0 / (self.beam_rate_hz * h))))
+
+        qpos, qvel, qfrc = data.qpos, data.qvel, data.qfrc_applied
+        qpos[iv] = R[0]                       # static equilibrium over R(x0), at rest
+        qvel[iv] = 0.0
+        mujoco.mj_forward(model, data)
+        Kb = rod.stiffness
+        Mb = np.diag(rod.mass).copy()
+        e_scale = 0.5 * mg**2 * L**3 / (48 * sc.bridge.flexural_rigidity_N_m2)   # J, static
+        r_scale = float(np.max(np.abs(R))) + mg / k + 1e-3
+
+        n_rec = t_sensor.size
+        out = np.empty((7, n_rec))            # u, u', u'', w, F, u_b(x), u_b(L/2)
+        beam_t = t[::beam_every]
+        beam_disp = np.zeros((beam_t.size, rod.n_segments + 1))
+        work = 0.0                            # work of the contact force on the bridge [J]
+        prev = None                           # (idx, weights, F) of the last step's load
+        for n in range(n_steps + 1):
+            u, ud = qpos[iv], qvel[iv]
+            if on[n]:
+                ii, ww, dd = idx[n], wn[n], wdn[n]
+                zq, zv = qpos[ii], qvel[ii]
+                wb = ww @ zq
+                w = wb + R[n]
+                wd = ww @ zv + v * (dd @ zq) + v * Rp[n]
+            else:
+                wb = 0.0
+                w = R[n]
+                wd = v * Rp[n]
+            fs = k * (u - w) + c * (ud - wd)
+            F = fs - mg
+            if prev is not None:              # power of last step's load over the step
+                work += prev[2] * (prev[1] @ qpos[prev[0]] - prev[3])
+            if n % sub == 0:
+                j = n // sub
+                out[0, j], out[1, j], out[2, j], out[3, j], out[4, j] = u, ud, -fs / m, w, F
+                out[5, j] = wb
+                out[6, j] = n_mid[0] @ qpos[idx_mid[0]]
+                zb = qpos[:nb]
+                energy = 0.5 * (Mb @ (qvel[:nb] ** 2)) + 0.5 * (zb @ Kb @ zb)
+                if not (math.isfinite(energy) and math.isfinite(u) and math.isfinite(ud)):
+                    raise EngineError(f"mujoco: non-finite state at t = {t[n]:.4f} s "
+                                      f"(the simulation went unstable; reduce solver_step_s)")
+                if energy > 1.5 * max(work, 0.0) + 1e-3 * e_scale or abs(u - w) > 1e3 * r_scale:
+                    raise EngineError(f"mujoco: energy blow-up at t = {t[n]:.4f} s (bridge energy "
+                                      f"{energy:.3g} J against {work:.3g} J of work done on it; "
+                                      f"|u_v - w| = {abs(u - w):.3g} m); reduce solver_step_s")
+            if n % beam_every == 0:
+                beam_disp[n // beam_every, 1:-1] = qpos[:nb]
+            if n == n_steps:
+                break
+            qfrc[:] = 0.0
+            qfrc[iv] = -fs + mg               # the vehicle: gravity (in the model) + suspension
+            if on[n]:
+                np.add.at(qfrc, ii, ww * F)
+                prev = (ii, ww, F, ww @ zq)
+            else:
+                prev = None
+            if extra > 0.0:                   # give back the discrete integrator's excess h K
+                qfrc[:nb] += extra * (Kb @ qvel[:nb])
+            mujoco.mj_step(model, data)
+            for name in _BAD_STATE_WARNINGS:
+                if data.warning[getattr(mujoco.mjtWarning, name)].number:
+                    raise EngineError(f"mujoco: {name} at t = {data.time:.4f} s (the simulation "
+                                      f"went unstable; reduce solver_step_s)")
+
+        xs = x[::sub]
+        truth = {
+            "vehicle_disp": out[0], "vehicle_vel": out[1], "contact_disp": out[3],
+            "bridge_disp": np.where(on[::sub], out[5], 0.0), "contact_force": out[4],
+            "midspan_disp": out[6], "lift_off": np.zeros(n_rec),
+            "beam_x": rod.node_x, "beam_t": beam_t, "beam_disp": beam_disp,
+        }
+        meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,
+                "integrator": "MuJoCo discrete (implicit rod elasticity), Newton solver",
+                "n_elements": sc.bridge.n_elements, "n_segments": rod.n_segments,
+                "interpolation": self.interpolation,
+                "rayleigh": {"alpha": rod.rayleigh_alpha, "beta": rod.rayleigh_beta,
+                             "rod_damping": max(rod.rayleigh_beta - h, 0.0), "explicit": extra},
+                "physics": {"convective_term": True, "interaction": True, "contact": "bilateral"},
+                "lift_off_fraction": 0.0}
+        return Record(t=t_sensor, x=xs, acc=out[2], truth=truth, meta=meta)

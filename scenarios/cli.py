@@ -1,0 +1,63 @@
+"""The ``vbi`` command line. Each sub-command lives in ``scenarios/commands/<name>.py`` with
+``add_arguments(parser)`` and ``run(args) -> int``; only the chosen one is imported, so start-up
+stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: name -> (module, one-line help)
+COMMANDS = {
+    "reproduce": ("scenarios.commands.reproduce", "reproduce the paper's Table 4 and Figs. 4-6, 8-10"),
+    "crosscheck": ("scenarios.commands.crosscheck", "compare every available engine on fixed scenarios"),
+    "bench": ("scenarios.commands.bench", "print the speed figures (median of repeats)"),
+    "study": ("scenarios.commands.study", "run a built-in assumption-violation study"),
+    "sweep": ("scenarios.commands.sweep", "run a custom parameter sweep from a TOML file"),
+    "estimate": ("scenarios.commands.estimate", "estimate a roughness profile from measured passes"),
+    "simulate": ("scenarios.commands.simulate", "write a scenario's simulated passes as files"),
+    "design": ("scenarios.commands.design", "recommend the cheapest experiment for a target error"),
+    "view": ("scenarios.commands.view", "open Rerun recordings in the viewer"),
+}
+
+
+def _top_parser() -> argparse.ArgumentParser:
+    lines = "\n".join(f"  {name:<11} {text}" for name, (_, text) in COMMANDS.items())
+    return argparse.ArgumentParser(
+        prog="vbi", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Reference validation suite for drive-by bridge monitoring "
+                    "(double-pass mass-addition roughness estimation).",
+        epilog=f"commands:\n{lines}\n\n`vbi COMMAND --help` describes one command.")
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        _top_parser().print_help()
+        return 0 if argv else 2
+    name = argv[0]
+    if name not in COMMANDS:
+        _top_parser().print_usage(sys.stderr)
+        print(f"vbi: unknown command {name!r}; choose from {', '.join(COMMANDS)}", file=sys.stderr)
+        return 2
+    module_name, text = COMMANDS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name:
+            print(f"vbi {name}: not built in this version", file=sys.stderr)
+            return 2
+        raise
+    parser = argparse.ArgumentParser(prog=f"vbi {name}", description=text)
+    module.add_arguments(parser)
+    args = parser.parse_args(argv[1:])
+    try:
+        return int(module.run(args) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"vbi {name}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":   # pragma: no cover
+    sys.exit(main())
