@@ -1,0 +1,153 @@
+"""The reference engine against closed-form theory (not against snapshots of its own output)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import engines
+import scenarios
+from engines.reference import GRAVITY, BeamModel, ReferenceEngine
+from scenarios import Bridge, Pass, Physics, Roughness, Scenario, Vehicle
+from scenarios.report import rel_rms
+
+
+def test_natural_frequencies_match_eq13():
+    sc = scenarios.paper("C", seed=1)
+    f = engines.get("reference").natural_frequencies_hz(sc, 2)
+    for mode in (1, 2):
+        exact = sc.bridge.natural_frequency_hz(mode)
+        assert abs(f[mode - 1] / exact - 1) < 1e-4
+    assert abs(sc.bridge.natural_frequency_hz(1) - 2.0839) < 1e-4     # DESIGN.md's figure
+
+
+@pytest.mark.parametrize("n_elements, tolerance", [(4, 1e-9), (26, 1e-9), (25, 1e-4)])
+def test_static_midspan_deflection_under_point_load(n_elements, tolerance):
+    # Hermite elements are nodally exact for nodal point loads; with 25 elements the midspan
+    # lies inside an element and the cubic interpolation misses the kink by ~1.6e-5.
+    bridge = Bridge(n_elements=n_elements)
+    beam = BeamModel(bridge)
+    load = -1.0e5                                    # N, downward
+    phi_mid, _ = beam.shapes_at(np.array([bridge.span_m / 2]))
+    # static modal response q_j = phi_j P / w_j^2, all modes (mass-normalised modes)
+    q = phi_mid[0] * load / beam.omega**2
+    deflection = phi_mid[0] @ q
+    exact = load * bridge.span_m**3 / (48 * bridge.flexural_rigidity_N_m2)
+    assert abs(deflection / exact - 1) < tolerance
+
+
+def _moving_force_midspan(bridge, mass, speed, t, n_modes=60):
+    """Paper eqs. 15-19 with zero initial conditions, summed over modes (eq. 7).
+
+    The transient constant N is derived here from Y(0) = dY/dt(0) = 0 with eq. 15; the printed
+    eq. 20 swaps xi and beta in its numerator. The damping ratio of mode j is the Rayleigh one
+    (equal to xi in modes 1 and 2), as in the FE model.
+    """
+    L, ei, mbar, xi0 = (bridge.span_m, bridge.flexural_rigidity_N_m2, bridge.mass_per_length_kg_m,
+                        bridge.damping_ratio)
+    w = (np.arange(1, n_modes + 1) * math.pi / L) ** 2 * math.sqrt(ei / mbar)       # eq. 13
+    a_r = 2 * xi0 * w[0] * w[1] / (w[0] + w[1])
+    b_r = 2 * xi0 / (w[0] + w[1])
+    u = np.zeros_like(t)
+    for j in range(1, n_modes + 1):
+        wj = w[j - 1]
+        xi = 0.5 * (a_r / wj + b_r * wj)
+        if xi >= 1:
+            continue                                 # overdamped high modes: negligible here
+        wd = wj * math.sqrt(1 - xi**2)                                              # eq. 16
+        delta = -2 * mass * GRAVITY * L**3 / (j**4 * math.pi**4 * ei)               # eq. 17
+        beta = j * math.pi * speed / (L * wj)                                        # eq. 18
+        den = (1 - beta**2) ** 2 + (2 * xi * beta) ** 2
+        big_m = 2 * xi * beta * delta / den                                          # eq. 19
+        p = delta * (1 - beta**2) / den
+        big_n = (xi * wj * big_m - p * beta * wj) / wd
+        om = j * math.pi * speed / L
+        y = (np.exp(-xi * wj * t) * (big_m * np.cos(wd * t) + big_n * np.sin(wd * t))
+             + delta / den * ((1 - beta**2) * np.sin(om * t) - 2 * xi * beta * np.cos(om * t)))
+        u += y * math.sin(j * math.pi / 2)
+    return u
+
+
+@pytest.mark.parametrize("speed", [10.0, 30.0])
+def test_moving_constant_force_against_closed_form(speed):
+    sc = Scenario(physics=Physics(interaction=False), passes=(Pass(speed, 0.0),),
+                  approach_length_m=0.0, departure_length_m=0.0)
+    rec = engines.get("reference").simulate(sc, 0)
+    on = (rec.x > 0) & (rec.x < sc.bridge.span_m)
+    exact = _moving_force_midspan(sc.bridge, sc.vehicle.mass_kg, speed, rec.t[on])
+    assert rel_rms(rec.truth["midspan_disp"][on], exact) < 2e-3
+    assert np.allclose(rec.truth["contact_force"], -sc.vehicle.mass_kg * GRAVITY)
+
+
+def test_sprung_mass_on_rigid_harmonic_road_steady_state():
+    amp, n = 0.005, 0.5                               # 5 mm at 2 m wavelength
+    rough = Roughness.from_harmonics([n], [amp], [0.3])
+    veh = Vehicle()
+    speed = 10.0
+    sc = Scenario(roughness=rough, passes=(Pass(speed, 0.0),), approach_length_m=60.0)
+    rec = engines.get("reference").simulate(sc, 0)
+    m, k, c = veh.mass_kg, veh.stiffness_N_m, veh.damping_N_s_m
+    om = 2 * math.pi * n * speed
+    h = (k + 1j * c * om) / (k - m * om**2 + 1j * c * om)
+    steady = (rec.x > -30.0) & (rec.x < 0.0)          # transients decayed by exp(-7), off the bridge
+    wz = amp * np.exp(1j * (2 * math.pi * n * rec.x[steady] + 0.3))
+    acc_exact = (-(om**2) * h * wz).real
+    assert rel_rms(rec.acc[steady], acc_exact) < 1e-4
+    assert np.allclose(rec.truth["contact_disp"][steady], rough.height(rec.x[steady]))
+
+
+def test_newmark_converged_to_1e4_against_ten_times_smaller_step():
+    sc = scenarios.paper("C", seed=1)
+    base = ReferenceEngine().simulate(sc, 0)
+    fine = ReferenceEngine(substeps=10).simulate(sc, 0)
+    assert rel_rms(base.acc, fine.acc) < 1e-4
+    assert rel_rms(base.truth["midspan_disp"], fine.truth["midspan_disp"]) < 1e-4
+
+
+def test_unilateral_contact_lifts_off_and_flies_freely():
+    rough = Roughness.iso8608("E", seed=3)           # very poor road: the wheel hops now and then
+    sc = Scenario(roughness=rough, passes=(Pass(10.0, 0.0),))
+    bil = engines.get("reference").simulate(sc, 0)
+    assert bil.truth["contact_force"].max() > 0.0      # the bilateral wheel would be pulled
+    uni = engines.get("reference").simulate(
+        dataclasses.replace(sc, physics=Physics(contact="unilateral")), 0)
+    flying = uni.truth["lift_off"] > 0
+    assert 0.0 < flying.mean() < 0.5
+    assert uni.truth["contact_force"].max() <= 0.0     # a unilateral contact never pulls
+    assert np.allclose(uni.acc[flying], -GRAVITY)      # the body falls freely while airborne
+    assert np.allclose(uni.truth["contact_force"][flying], 0.0)
+
+
+def test_interaction_off_bridge_response_is_proportional_to_mass():
+    sc = dataclasses.replace(scenarios.paper("C", seed=1), physics=Physics(interaction=False))
+    r1 = engines.get("reference").simulate(sc, 0)
+    r2 = engines.get("reference").simulate(sc, 1)
+    lam = sc.added_mass_ratio(1)
+    assert rel_rms(r2.truth["midspan_disp"], lam * r1.truth["midspan_disp"]) < 1e-12
+
+
+def test_record_channels_and_metadata():
+    sc = scenarios.paper("A", seed=2)
+    rec = engines.get("reference").simulate(sc, 1)
+    n = rec.t.size
+    assert np.allclose(np.diff(rec.t), 1e-3)
+    assert np.allclose(rec.x, -20.0 + 10.0 * rec.t)
+    for key in engines.TRUTH_CHANNELS:
+        assert rec.truth[key].shape == (n,)
+    assert rec.truth["beam_disp"].shape == (rec.truth["beam_t"].size, sc.bridge.n_elements + 1)
+    assert rec.meta["vehicle_mass_kg"] == 1100.0
+    assert rec.meta["engine"] == "reference" and rec.meta["wall_time_s"] > 0
+    # the wheel follows the deck: w = u_b + R (bilateral contact)
+    assert np.allclose(rec.truth["contact_disp"], rec.truth["bridge_disp"] + sc.roughness.height(rec.x))
+    # paper eq. 6: F = -m g + k (u_v - w) + c (du_v - dw); here through the body's equation
+    m = rec.meta["vehicle_mass_kg"]
+    assert np.allclose(rec.truth["contact_force"], -m * GRAVITY - m * rec.acc)
+
+
+def test_unknown_engine_and_bad_pass_index():
+    with pytest.raises(ValueError, match="engine must be one of"):
+        engines.get("nope")
+    with pytest.raises(ValueError, match="pass_index"):
+        engines.get("reference").simulate(scenarios.paper("A"), 5)
+    assert "reference" in engines.available()
