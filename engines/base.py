@@ -7,6 +7,7 @@ An engine turns a scenario (duck-typed: see ``scenarios.Scenario``) and a pass i
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from typing import Any, ClassVar
 
@@ -130,13 +131,15 @@ def sample_times(scenario, pass_index: int) -> np.ndarray:
     return np.arange(n) / fs
 
 
+@functools.lru_cache(maxsize=None)
+def _version(module: str):
+    from importlib import metadata
+    try:
+        return metadata.version(module)
+    except metadata.PackageNotFoundError:
+        return None
+
+
 def versions_of(*modules: str) -> dict[str, Any]:
     """Installed versions of the named packages (missing ones are left out)."""
-    from importlib import metadata
-    out = {}
-    for m in modules:
-        try:
-            out[m] = metadata.version(m)
-        except metadata.PackageNotFoundError:
-            pass
-    return out
+    return {m: v for m in modules if (v := _version(m)) is not None}

@@ -117,8 +117,8 @@ class BeamModel:
         n, dn = hermite_shape(xi, self.le)
         dofs = 2 * e[:, None] + np.arange(4)[None, :]
         rows = self.modes[dofs]                               # (len(x), 4, n_modes)
-        phi = np.einsum("ka,kam->km", n, rows)
-        psi = np.einsum("ka,kam->km", dn, rows)
+        both = np.stack([n, dn], axis=1) @ rows               # (len(x), 2, n_modes)
+        phi, psi = both[:, 0], both[:, 1]
         phi[~on] = 0.0
         psi[~on] = 0.0
         return phi, psi
@@ -181,9 +181,10 @@ class ReferenceEngine(Engine):
                 raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
                                  f"got {sc.solver_step_s}")
         if not self.extrapolate:
-            return self._march(sc, pass_index, sub)
-        coarse = self._march(sc, pass_index, sub)
-        fine = self._march(sc, pass_index, 2 * sub)
+            return self._march(sc, pass_index, sub, self._grid(sc, pass_index, sub))
+        grid = self._grid(sc, pass_index, 2 * sub)
+        fine = self._march(sc, pass_index, 2 * sub, grid)
+        coarse = self._march(sc, pass_index, sub, {key: val[::2] for key, val in grid.items()})
         if fine.truth["lift_off"].any() or coarse.truth["lift_off"].any():
             fine.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
             fine.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
@@ -199,8 +200,17 @@ class ReferenceEngine(Engine):
         fine.meta["integrator"] += f", Richardson-extrapolated from steps h and h/2 (h = {coarse.meta['solver_step_s']:.3g} s)"
         return fine
 
-    def _march(self, sc, pass_index: int, sub: int) -> Record:
-        """One Newmark run at ``sub`` internal steps per sensor sample."""
+    def _grid(self, sc, pass_index: int, sub: int) -> dict:
+        """Positions, roughness and contact-point mode shapes at every internal step."""
+        beam = self.model(sc.bridge)
+        n_steps = (sample_times(sc, pass_index).size - 1) * sub
+        h = 1.0 / sc.sensor.sampling_rate_hz / sub
+        x = -sc.approach_length_m + sc.passes[pass_index].speed_m_s * h * np.arange(n_steps + 1)
+        phi, psi = beam.shapes_at(x)
+        return {"x": x, "R": sc.roughness.height(x), "Rp": sc.roughness.slope(x), "phi": phi, "psi": psi}
+
+    def _march(self, sc, pass_index: int, sub: int, grid: dict) -> Record:
+        """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``."""
         beam = self.model(sc.bridge)
         ps = sc.passes[pass_index]
         v = ps.speed_m_s
@@ -210,9 +220,7 @@ class ReferenceEngine(Engine):
         t_sensor = sample_times(sc, pass_index)
         h = 1.0 / sc.sensor.sampling_rate_hz / sub
         n_steps = (t_sensor.size - 1) * sub
-        t = np.arange(n_steps + 1) * h
-        x = -sc.approach_length_m + v * t
-        R, Rp = sc.roughness.height(x), sc.roughness.slope(x)
+        x, R, Rp = grid["x"], grid["R"], grid["Rp"]
         on = (x >= 0.0) & (x <= beam.span)
         first_on = int(np.argmax(on)) if on.any() else n_steps + 1
         last_on = int(len(on) - 1 - np.argmax(on[::-1])) if on.any() else -1
@@ -233,7 +241,7 @@ class ReferenceEngine(Engine):
 
         # contact-point rows on the bridge steps: w_b = phi.q, dw_b/dt = phi.q' + v psi.q
         sl = slice(first_on, last_on + 1)
-        phi, psi = beam.shapes_at(x[sl])
+        phi, psi = grid["phi"][sl], grid["psi"][sl]
         conv = 1.0 if phys.convective_term else 0.0
         rows = np.zeros((phi.shape[0], 2, 2 * nm))
         rows[:, 0, :nm] = phi
@@ -327,7 +335,7 @@ class ReferenceEngine(Engine):
             bad = int(np.argmax(~np.all(np.isfinite(out), axis=0)))
             raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
         xs = x[::sub]
-        phi_s, _ = beam.shapes_at(xs)
+        phi_s = grid["phi"][::sub]
         phi_mid, _ = beam.shapes_at(np.array([beam.span / 2]))
         beam_every = max(1, int(round(sc.sensor.sampling_rate_hz / self.beam_rate_hz)))
         truth = {

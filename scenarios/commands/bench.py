@@ -1,0 +1,79 @@
+"""``vbi bench``: the speed figures, each the median of repeats, measured in one run."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def add_arguments(p):
+    p.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
+    p.add_argument("--engine", action="append", help="engines to time (default: all available)")
+    p.add_argument("--skip-reproduce", action="store_true", help="do not time `vbi reproduce`")
+    p.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
+
+
+def _median_time(fn, repeats):
+    fn()                                   # warm-up (imports, caches)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    import engines
+    import estimator
+    import scenarios
+    from scenarios.report import format_table, write_json
+
+    if args.repeats < 1:
+        raise ValueError(f"--repeats must be >= 1; got {args.repeats}")
+    names = list(dict.fromkeys(args.engine)) if args.engine else engines.available()
+    sc = scenarios.paper("C", seed=1)
+    rows = []
+    ref_time = None
+    for name in names:
+        eng = engines.get(name)
+        reps = args.repeats if name == "reference" else max(1, min(args.repeats, 3))
+        t_pass = _median_time(lambda: eng.simulate(sc, 0), reps)
+        if name == "reference":
+            ref_time = t_pass
+        target = {"reference": 0.1, "exudyn": 1.0, "mujoco": 2.0}.get(name)
+        rows.append({"figure": f"one paper pass, {name}", "seconds": t_pass, "target_s": target})
+    if ref_time:
+        for row in rows[1:]:
+            row["ratio_to_reference"] = row["seconds"] / ref_time
+    rng = np.random.default_rng(0)
+    a1, a2 = rng.normal(size=(2, 5000))
+    est = estimator.DoublePassEstimator(1000.0, 5e4, 5000.0, 1.1)
+    t_est = _median_time(lambda: est.estimate(a1, a2, 1000.0, 10.0), max(args.repeats, 20))
+    rows.append({"figure": "estimator, two 5,000-sample passes", "seconds": t_est, "target_s": 0.005})
+    if not args.skip_reproduce:
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "scenarios.cli", "reproduce", "--engine", "reference",
+                   "--out", tmp]
+            def once():
+                subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               env=dict(os.environ, MPLBACKEND="Agg"))
+            t_rep = _median_time(once, max(1, min(args.repeats, 3)))
+        rows.append({"figure": "vbi reproduce --engine reference (with figures)", "seconds": t_rep,
+                     "target_s": 10.0})
+    for row in rows:
+        if row.get("target_s"):
+            row["verdict"] = "ok" if row["seconds"] <= row["target_s"] else "SLOW"
+    print(f"Speed (median of repeats; {os.cpu_count()} cores; numpy {np.__version__})")
+    print(format_table(rows, [("figure", "figure", ""), ("seconds", "wall [s]", ".4f"),
+                              ("ratio_to_reference", "x reference", ".1f"),
+                              ("target_s", "target [s]", "g"), ("verdict", "verdict", "")]))
+    if args.json:
+        write_json(args.json, {"figures": rows})
+    return 0
