@@ -53,6 +53,8 @@ def detected_profiles(results: dict, engine: str, path) -> None:
     for ax, (cls, (x, true, est, e2)) in zip(axes[:, 0], results.items()):
         ax.plot(x, 1e3 * np.asarray(true), lw=1.4, color="0.6", label="generated")
         ax.plot(x, 1e3 * np.asarray(est), lw=0.8, ls="--", color="tab:red", label="detected")
+        ax.plot(x, 1e3 * (np.asarray(est) - np.asarray(true)), lw=0.8, color="tab:green",
+                label="detected - generated")
         ax.set_title(f"Surface roughness detection, class {cls} ({engine}; err2 = {100 * e2:.2f} %)",
                      fontsize=10)
         ax.set_ylabel("R [mm]")

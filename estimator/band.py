@@ -1,0 +1,47 @@
+"""Wavelength bands: the band-limiting operator applied alike to estimates and truths."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+__all__ = ["band_limit", "DEFAULT_BAND_M", "check_band"]
+
+#: Default analysis band, as wavelengths [m]: 0.5 m to 10 m.
+DEFAULT_BAND_M = (0.5, 10.0)
+
+
+def check_band(band_m, dx_m: float | None = None) -> tuple[float, float]:
+    """Validate a (shortest, longest) wavelength pair [m]; with ``dx_m`` also its resolvability."""
+    try:
+        lo, hi = (float(b) for b in band_m)
+    except (TypeError, ValueError):
+        raise ValueError(f"band_m must be a pair (shortest, longest) of wavelengths in metres; got {band_m!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"band_m must satisfy 0 < shortest < longest wavelength [m]; got {band_m!r}")
+    if dx_m is not None and lo < 4 * dx_m:
+        raise ValueError(f"band_m's shortest wavelength {lo} m needs samples at least every {lo / 4} m; "
+                         f"the record has {dx_m:.4g} m (raise the sampling rate or lower the speed)")
+    return lo, hi
+
+
+def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
+    """Keep the wavelengths in ``band_m`` of a profile sampled uniformly along ``x`` [m].
+
+    The least-squares straight line over the whole window is removed first (so the operator
+    annihilates offsets and trends exactly: they are unobservable without the initial state),
+    then a zero-phase Butterworth band-pass of ``order`` (forward and backward) is applied.
+    Apply the same operator, on the same window, to an estimate and to the truth before
+    comparing them.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(profile, dtype=float)
+    if x.shape != y.shape or x.ndim != 1 or x.size < 16:
+        raise ValueError("x and profile must be 1-D arrays of one length (at least 16 samples)")
+    dx = (x[-1] - x[0]) / (x.size - 1)
+    lo, hi = check_band(band_m, dx)
+    coef = np.polyfit(x - x.mean(), y, 1)
+    y = y - np.polyval(coef, x - x.mean())
+    nyq = 0.5 / dx
+    sos = signal.butter(order, [1.0 / hi / nyq, min(1.0 / lo / nyq, 0.99)], btype="bandpass", output="sos")
+    return signal.sosfiltfilt(sos, y, padtype="odd", padlen=min(y.size - 1, int(3 * hi / dx)))
