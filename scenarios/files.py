@@ -72,6 +72,9 @@ def atomic_write(path, data: str | bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)               # mkstemp's 0600 would hide results from others
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(data)

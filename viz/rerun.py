@@ -1,0 +1,688 @@
+"""Rerun recordings of runs: one ``.rrd`` file per engine run, one application id, one blueprint.
+
+``save_run(run, path)`` writes everything a run holds (both passes, every channel, the scene, the
+estimated against the true roughness, the parameters and metrics) so that ``rerun a.rrd b.rrd``
+opens several engines' runs of one scenario under the same layout. ``read_recording`` reads a
+file back without a GUI (through ``rerun.chunk.RrdReader``), and ``screenshot`` renders one in a
+headless viewer.
+
+Layout of a recording (``k`` = 1, 2, ... the pass number):
+
+``/signals/<channel>/pass_k``
+    Scalars sampled like the record (``acceleration`` = the sensor's ü_v, then every channel of
+    ``engines.base.TRUTH_CHANNELS``), on both timelines.
+``/roughness/true``, ``/roughness/estimated``, ``/roughness/difference``
+    The profile at the estimate's samples (estimated - true for the difference) [m].
+``/scene/pass_k/{girder,deck,contact,vehicle/body,vehicle/spring,road,supports}``
+    The 3D scene, pass k in lane y = -2.5 (k - 1) m: the deformed beam (girder) and its deck
+    surface with the roughness drawn on it (at the record's beam rate), the contact point, the
+    vehicle body and its spring (at the sensor rate), the rigid approach and departure slabs and
+    the supports (static). The girder's line is drawn 0.5 m below the deck's; the deck between
+    the beam's nodes follows a natural cubic spline of the nodal deflections.
+``/log``
+    Text log: the scenario's parameters, the engine and versions, the metrics, the scene scales.
+
+Timelines: ``sim_time`` (a duration, seconds from the start of the pass) and ``position`` (the
+wheel's x as a sequence in **millimetres**, :data:`POSITION_UNIT_M`; the roughness is logged at
+the time the wheel of pass 1 is at that x). Rerun's timelines are integer sequences, durations or
+timestamps, so a metre coordinate needs a unit; a millimetre is exact at the paper's 10 mm per
+sample and two samples only share a value below 1 m/s at 1 kHz.
+
+Vertical scales in the scene: the beam's deflection is drawn ``exaggeration`` times (default
+:data:`DEFAULT_EXAGGERATION`), the roughness and the suspension's stroke ``surface_exaggeration``
+times (default :data:`DEFAULT_SURFACE_EXAGGERATION`): about a millimetre of deflection and a few
+centimetres of roughness both show as tens of centimetres on a 25 m span. Both factors are named in
+the 3D view's title, the text log and the recording properties. The time series are never scaled.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["APPLICATION_ID", "DEFAULT_EXAGGERATION", "DEFAULT_SURFACE_EXAGGERATION",
+           "POSITION_UNIT_M", "SIGNALS", "save_run", "default_blueprint", "recording_id_for",
+           "position_index", "read_recording", "entity_paths", "view_command", "rerun_executable",
+           "vulkan_status", "screenshot"]
+
+#: The application id every recording shares (so the viewer applies one blueprint to all).
+APPLICATION_ID = "vbi"
+#: Vertical scale of the beam's deflection in the 3D scene.
+DEFAULT_EXAGGERATION = 300.0
+#: Vertical scale of the roughness and of the suspension's stroke in the 3D scene.
+DEFAULT_SURFACE_EXAGGERATION = 20.0
+#: One step of the ``position`` timeline [m].
+POSITION_UNIT_M = 1e-3
+#: Time-series channels per pass: entity name -> (record attribute or truth key, label, unit).
+SIGNALS = {
+    "acceleration": ("acc", "vehicle acceleration ü_v", "m/s²"),
+    "contact_force": ("contact_force", "contact force F (upward on the bridge)", "N"),
+    "midspan_disp": ("midspan_disp", "midspan displacement u_b(L/2)", "m"),
+    "lift_off": ("lift_off", "lift-off flag", "1"),
+    "vehicle_disp": ("vehicle_disp", "vehicle displacement u_v", "m"),
+    "vehicle_vel": ("vehicle_vel", "vehicle velocity du_v/dt", "m/s"),
+    "contact_disp": ("contact_disp", "contact-point displacement w = u_b + R", "m"),
+    "bridge_disp": ("bridge_disp", "bridge displacement under the wheel u_b(x(t))", "m"),
+}
+
+_PASS_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)]
+_ROUGHNESS_COLORS = {"true": (120, 120, 120), "estimated": (214, 39, 40), "difference": (148, 103, 189)}
+_LANE_SPACING_M = 2.5
+_BODY_HALF_SIZE = (1.2, 0.8, 0.4)      # drawn vehicle body [m]
+_SPRING_LENGTH_M = 1.0                 # drawn spring length at static equilibrium [m]
+_SPRING_POINTS = 14
+_DECK_STEP_M = 0.1                     # drawn deck-surface resolution [m]
+_ROAD_STEP_M = 0.05
+_GIRDER_DEPTH_M = 0.5                  # the girder's line is drawn this far below the deck [m]
+
+
+# ---------------------------------------------------------------------------------------------
+# identifiers and timelines
+
+def recording_id_for(run) -> str:
+    """A deterministic recording id: the scenario's digest and the engine's name."""
+    return f"{run.scenario.digest()}-{run.engine}"
+
+
+def position_index(x) -> np.ndarray:
+    """Wheel positions [m] as values of the ``position`` timeline (integer millimetres)."""
+    return np.rint(np.asarray(x, dtype=float) / POSITION_UNIT_M).astype(np.int64)
+
+
+def _indexes(t, x):
+    import rerun as rr
+    return [rr.TimeColumn("sim_time", duration=np.asarray(t, dtype=float)),
+            rr.TimeColumn("position", sequence=position_index(x))]
+
+
+def _pass_name(k: int) -> str:
+    return f"pass_{k + 1}"
+
+
+def _color(k: int):
+    return _PASS_COLORS[k % len(_PASS_COLORS)]
+
+
+# ---------------------------------------------------------------------------------------------
+# blueprint
+
+def default_blueprint(span_m: float = 25.0, *, exaggeration: float = DEFAULT_EXAGGERATION,
+                      surface_exaggeration: float = DEFAULT_SURFACE_EXAGGERATION,
+                      n_passes: int = 2):
+    """The layout: the 3D scene on top; below it the accelerations, the contact force and the
+    roughness comparison; then midspan displacement, lift-off and the text log. The time panel
+    is on ``position``, with the whole bridge [0, span] selected, and the time series are zoomed
+    to the bridge on that timeline. The zoom is in the timeline's own units, so after switching
+    to ``sim_time`` reset a plot's zoom (double-click it). The side panels start collapsed (the
+    recording properties are in the selection panel)."""
+    import rerun.blueprint as rrb
+
+    if not (math.isfinite(span_m) and span_m > 0):
+        raise ValueError(f"span_m must be a finite number > 0; got {span_m!r}")
+    lo, hi = 0, int(position_index(span_m))
+    axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=lo),
+                                                 end=rrb.TimeRangeBoundary.absolute(seq=hi)))
+    lanes = (n_passes - 1) * _LANE_SPACING_M
+    eye = rrb.EyeControls3D(position=[0.5 * span_m, -lanes / 2 - 0.5 * span_m, 0.13 * span_m],
+                            look_target=[0.5 * span_m, -lanes / 2, 0.0], eye_up=[0, 0, 1])
+
+    def series(origin, name):
+        return rrb.TimeSeriesView(origin=origin, name=name, axis_x=axis)
+
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Spatial3DView(origin="/scene", eye_controls=eye,
+                              name=f"bridge and vehicle (deflection ×{exaggeration:g}, "
+                                   f"roughness and suspension ×{surface_exaggeration:g})"),
+            rrb.Horizontal(
+                series("/signals/acceleration", "acceleration ü_v [m/s²]"),
+                series("/signals/contact_force", "contact force [N]"),
+                series("/roughness", "roughness: true, estimated, difference [m]"),
+            ),
+            rrb.Horizontal(
+                series("/signals/midspan_disp", "midspan displacement [m]"),
+                series("/signals/lift_off", "lift-off"),
+                rrb.TextLogView(origin="/log", name="parameters and metrics"),
+            ),
+            row_shares=[5, 3, 2],
+        ),
+        rrb.TimePanel(timeline="position", time_selection=rrb.components.AbsoluteTimeRange(lo, hi),
+                      play_state="paused", state="expanded"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# writing
+
+def save_run(run, path, *, exaggeration: float = DEFAULT_EXAGGERATION,
+             surface_exaggeration: float = DEFAULT_SURFACE_EXAGGERATION,
+             application_id: str = APPLICATION_ID, recording_id: str | None = None,
+             blueprint=None) -> Path:
+    """Write ``run`` (a ``scenarios.Run``) as one Rerun recording at ``path``, atomically.
+
+    Parameters
+    ----------
+    run : scenarios.runs.Run
+    path : str or Path
+        The ``.rrd`` file; its folder is created. Written to a temporary file and renamed.
+    exaggeration : float
+        Vertical scale of the beam's deflection in the 3D scene.
+    surface_exaggeration : float
+        Vertical scale of the roughness and of the suspension's stroke in the 3D scene.
+    application_id : str
+        Shared by every recording that should open under one blueprint.
+    recording_id : str, optional
+        Default :func:`recording_id_for` (scenario digest and engine), so that writing the same run
+        twice gives files that ``rerun rrd compare`` finds equal.
+    blueprint : rerun.blueprint.Blueprint, optional
+        Default :func:`default_blueprint` for the scenario's span.
+
+    Returns
+    -------
+    Path
+    """
+    import rerun as rr
+
+    for name, value in (("exaggeration", exaggeration), ("surface_exaggeration", surface_exaggeration)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+    if not run.records:
+        raise ValueError("the run has no records")
+    sc = run.scenario
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if blueprint is None:
+        blueprint = default_blueprint(sc.bridge.span_m, exaggeration=exaggeration,
+                                      surface_exaggeration=surface_exaggeration,
+                                      n_passes=len(run.records))
+    rid = recording_id or recording_id_for(run)
+    # No automatic properties: they carry the wall-clock start time, which would make two
+    # recordings of the same run differ.
+    rec = rr.RecordingStream(application_id, recording_id=rid, send_properties=False)
+    # a fresh name beside the target (created by Rerun, so with the usual permissions), renamed
+    # over it once complete: a reader never sees half a file
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        rec.save(tmp, default_blueprint=blueprint)
+        _log_run(rec, run, exaggeration, surface_exaggeration)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, path)
+    except BaseException:
+        rec.disconnect()
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _log_run(rec, run, e_beam: float, e_surf: float) -> None:
+    import rerun as rr
+
+    sc = run.scenario
+    rec.send_recording_name(f"{sc.name} · {run.engine}")
+    _log_properties(rec, run, e_beam, e_surf)
+    _log_text(rec, run, e_beam, e_surf)
+    rec.log("/scene", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for k, r in enumerate(run.records):
+        _log_signals(rec, k, r, sc)
+        _log_scene(rec, k, r, sc, e_beam, e_surf)
+    _log_roughness(rec, run)
+
+
+def _deterministic(d: dict) -> dict:
+    """``d`` without wall times (which differ from run to run)."""
+    return {k: v for k, v in d.items() if "wall" not in k}
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+def _run_facts(run) -> dict:
+    meta = _deterministic(dict(run.records[0].meta))
+    for key in ("pass_index", "vehicle_mass_kg", "speed_m_s", "lift_off_fraction"):
+        meta.pop(key, None)
+    return {
+        "engine": run.engine,
+        "versions": _jsonable(meta.pop("versions", {})),
+        "engine_settings": _jsonable(meta),
+        "scenario_name": run.scenario.name,
+        "scenario_digest": run.scenario.digest(),
+        "metrics": _jsonable(_deterministic(dict(run.metrics))),
+    }
+
+
+def _log_properties(rec, run, e_beam, e_surf) -> None:
+    import rerun as rr
+
+    facts = _run_facts(run)
+    metrics = facts["metrics"]
+    rec.send_property("vbi", rr.AnyValues(
+        engine=facts["engine"],
+        scenario_name=facts["scenario_name"],
+        scenario_digest=facts["scenario_digest"],
+        versions=json.dumps(facts["versions"], sort_keys=True),
+        engine_settings=json.dumps(facts["engine_settings"], sort_keys=True),
+        scenario=json.dumps(run.scenario.to_dict(), sort_keys=True),
+        err1_m=float(metrics.get("err1", float("nan"))),
+        err2=float(metrics.get("err2", float("nan"))),
+        exaggeration=float(e_beam),
+        surface_exaggeration=float(e_surf),
+        position_unit="mm",
+    ))
+
+
+def _log_text(rec, run, e_beam, e_surf) -> None:
+    import rerun as rr
+
+    sc = run.scenario
+    facts = _run_facts(run)
+    d = sc.to_dict()
+    lines = [f"scenario {sc.name!r} (digest {facts['scenario_digest']}) on engine {run.engine!r}"]
+    for key in ("bridge", "vehicle", "passes", "sensor", "physics", "roughness"):
+        lines.append(f"{key}: {json.dumps(_jsonable(d[key]), sort_keys=True)}")
+    rest = {k: v for k, v in d.items() if k not in ("bridge", "vehicle", "passes", "sensor",
+                                                     "physics", "roughness", "name")}
+    lines.append(f"layout: {json.dumps(_jsonable(rest), sort_keys=True)}")
+    lines.append(f"versions: {json.dumps(facts['versions'], sort_keys=True)}")
+    lines.append(f"engine settings: {json.dumps(facts['engine_settings'], sort_keys=True)}")
+    m = facts["metrics"]
+    err1, err2 = m.get("err1"), m.get("err2")
+    head = []
+    if isinstance(err1, float):
+        head.append(f"err1 = {err1:.4e} m")
+    if isinstance(err2, float):
+        head.append(f"err2 = {100 * err2:.4f} %")
+    lines.append(f"metrics: {', '.join(head)}; all: {json.dumps(m, sort_keys=True)}")
+    lines.append(f"scene: beam deflection drawn ×{e_beam:g}, roughness and suspension stroke "
+                 f"×{e_surf:g}; pass k in lane y = -{_LANE_SPACING_M:g}(k-1) m; "
+                 f"position timeline in mm")
+    n = len(lines)
+    r0 = run.records[0]
+    rec.send_columns("/log", indexes=_indexes(np.zeros(n), np.full(n, r0.x[0])),
+                     columns=rr.TextLog.columns(text=lines, level=["INFO"] * n))
+
+
+def _log_signals(rec, k, r, sc) -> None:
+    import rerun as rr
+
+    idx = _indexes(r.t, r.x)
+    mass = sc.vehicle.mass_kg + sc.passes[k].added_mass_kg if k < len(sc.passes) else None
+    label = f"pass {k + 1}" + (f" ({mass:g} kg)" if mass is not None else "")
+    for name, (source, _, _) in SIGNALS.items():
+        values = r.acc if source == "acc" else r.truth[source]
+        entity = f"/signals/{name}/{_pass_name(k)}"
+        rec.log(entity, rr.SeriesLines(names=label, colors=[_color(k)], widths=1.5), static=True)
+        rec.send_columns(entity, indexes=idx,
+                         columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _spline(beam_x, beam_disp):
+    """Deflection shapes u_b(x) through the nodal displacements of every beam frame: a natural
+    cubic spline (zero curvature at the simply supported ends, where the moment vanishes)."""
+    from scipy.interpolate import CubicSpline
+    return CubicSpline(np.asarray(beam_x, float), np.asarray(beam_disp, float), axis=1,
+                       bc_type="natural")
+
+
+def _log_scene(rec, k, r, sc, e_beam, e_surf) -> None:
+    import rerun as rr
+
+    base = f"/scene/{_pass_name(k)}"
+    y = -k * _LANE_SPACING_M
+    color = _color(k)
+    span = sc.bridge.span_m
+    rough = sc.roughness
+    truth = r.truth
+    x0, x1 = float(r.x[0]), float(r.x[-1])
+
+    # static: supports and the rigid approach / departure slabs
+    tri = []
+    for xs in (0.0, span):
+        top = -_GIRDER_DEPTH_M
+        tri.append([[xs, y, top], [xs - 0.5, y, top - 0.8], [xs + 0.5, y, top - 0.8], [xs, y, top]])
+    rec.log(f"{base}/supports", rr.LineStrips3D(np.asarray(tri, np.float32), colors=[(90, 90, 90)],
+                                                radii=0.05), static=True)
+    road = []
+    for a, b in ((min(x0, 0.0), 0.0), (span, max(x1, span))):
+        if b - a > 1e-9:
+            xs = np.linspace(a, b, max(2, int(math.ceil((b - a) / _ROAD_STEP_M)) + 1))
+            road.append(np.column_stack([xs, np.full_like(xs, y), e_surf * rough.height(xs)]))
+    if road:
+        rec.log(f"{base}/road", rr.LineStrips3D([s.astype(np.float32) for s in road],
+                                                colors=[(150, 150, 150)], radii=0.03), static=True)
+
+    if all(key in truth for key in ("beam_x", "beam_t", "beam_disp")):
+        _log_beam(rec, base, r, sc, y, color, e_beam, e_surf)
+
+    # contact point, spring and body at the sensor rate
+    n = r.t.size
+    idx = _indexes(r.t, r.x)
+    ub = np.asarray(truth["bridge_disp"], float)
+    w = np.asarray(truth["contact_disp"], float)
+    uv = np.asarray(truth["vehicle_disp"], float)
+    zc = e_beam * ub + e_surf * (w - ub)                      # deflected deck + roughness at x
+    zb = zc + _SPRING_LENGTH_M + e_surf * (uv - w)            # body's underside
+    xw = np.asarray(r.x, float)
+    contact = np.column_stack([xw, np.full(n, y), zc]).astype(np.float32)
+    rec.log(f"{base}/contact", rr.Points3D.from_fields(colors=[(220, 20, 60)], radii=0.15), static=True)
+    rec.send_columns(f"{base}/contact", indexes=idx, columns=rr.Points3D.columns(positions=contact))
+
+    frac = np.linspace(0.0, 1.0, _SPRING_POINTS)
+    zig = np.zeros(_SPRING_POINTS)
+    zig[1:-1] = np.where(np.arange(1, _SPRING_POINTS - 1) % 2, 0.25, -0.25)
+    spring = np.empty((n, _SPRING_POINTS, 3), np.float32)
+    spring[:, :, 0] = xw[:, None] + zig[None, :]
+    spring[:, :, 1] = y
+    spring[:, :, 2] = zc[:, None] + frac[None, :] * (zb - zc)[:, None]
+    rec.log(f"{base}/vehicle/spring", rr.LineStrips3D.from_fields(colors=[(50, 50, 50)], radii=0.04),
+            static=True)
+    rec.send_columns(f"{base}/vehicle/spring", indexes=idx,
+                     columns=rr.LineStrips3D.columns(strips=spring).partition(np.ones(n, np.int32)))
+
+    hz = _BODY_HALF_SIZE[2]
+    centers = np.column_stack([xw, np.full(n, y), zb + hz]).astype(np.float32)
+    mass = sc.vehicle.mass_kg + sc.passes[k].added_mass_kg if k < len(sc.passes) else None
+    label = f"pass {k + 1}" + (f": {mass:g} kg" if mass is not None else "")
+    rec.log(f"{base}/vehicle/body", rr.Boxes3D.from_fields(
+        half_sizes=[_BODY_HALF_SIZE], colors=[color], labels=[label], fill_mode="solid"), static=True)
+    rec.send_columns(f"{base}/vehicle/body", indexes=idx, columns=rr.Boxes3D.columns(centers=centers))
+
+
+def _log_beam(rec, base, r, sc, y, color, e_beam, e_surf) -> None:
+    """The girder (nodal deflections) and the deck surface (spline deflection + roughness)."""
+    import rerun as rr
+
+    span = sc.bridge.span_m
+    rough = sc.roughness
+    truth = r.truth
+    bx = np.asarray(truth["beam_x"], float)
+    bt = np.asarray(truth["beam_t"], float)
+    bd = np.asarray(truth["beam_disp"], float)
+    bpos = np.interp(bt, r.t, r.x)
+    bidx = _indexes(bt, bpos)
+    nb = bt.size
+    girder = np.empty((nb, bx.size, 3), np.float32)
+    girder[:, :, 0] = bx
+    girder[:, :, 1] = y
+    girder[:, :, 2] = e_beam * bd - _GIRDER_DEPTH_M
+    rec.log(f"{base}/girder", rr.LineStrips3D.from_fields(colors=[color], radii=0.08), static=True)
+    rec.send_columns(f"{base}/girder", indexes=bidx,
+                     columns=rr.LineStrips3D.columns(strips=girder).partition(np.ones(nb, np.int32)))
+    xd = np.linspace(0.0, span, max(bx.size, int(math.ceil(span / _DECK_STEP_M)) + 1))
+    deck = np.empty((nb, xd.size, 3), np.float32)
+    deck[:, :, 0] = xd
+    deck[:, :, 1] = y
+    deck[:, :, 2] = e_beam * _spline(bx, bd)(xd) + e_surf * rough.height(xd)[None, :]
+    rec.log(f"{base}/deck", rr.LineStrips3D.from_fields(colors=[(200, 200, 200)], radii=0.03), static=True)
+    rec.send_columns(f"{base}/deck", indexes=bidx,
+                     columns=rr.LineStrips3D.columns(strips=deck).partition(np.ones(nb, np.int32)))
+
+
+def _log_roughness(rec, run) -> None:
+    import rerun as rr
+
+    est = run.estimate
+    if est is None:
+        return
+    x = np.asarray(est.x, float)
+    sc = run.scenario
+    r0 = run.records[0]
+    # the time at which the wheel of pass 1 is at x (constant speed from x0)
+    t = np.asarray(getattr(est, "t", None) if getattr(est, "t", None) is not None
+                   else (x - r0.x[0]) / sc.passes[0].speed_m_s, float)
+    true = np.asarray(run.true_roughness, float)
+    estimated = np.asarray(est.roughness, float)
+    idx = _indexes(t, x)
+    for name, values, label in (("true", true, "true R"), ("estimated", estimated, "estimated R"),
+                                ("difference", estimated - true, "estimated - true")):
+        entity = f"/roughness/{name}"
+        rec.log(entity, rr.SeriesLines(names=label, colors=[_ROUGHNESS_COLORS[name]], widths=1.5),
+                static=True)
+        rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=values))
+
+
+# ---------------------------------------------------------------------------------------------
+# reading back (no GUI)
+
+def entity_paths(run) -> list[str]:
+    """The temporal entity paths :func:`save_run` writes for ``run``."""
+    out = []
+    for k in range(len(run.records)):
+        p = _pass_name(k)
+        out += [f"/signals/{name}/{p}" for name in SIGNALS]
+        out += [f"/scene/{p}/{name}" for name in ("girder", "deck", "contact", "vehicle/spring",
+                                                  "vehicle/body")]
+    if run.estimate is not None:
+        out += ["/roughness/true", "/roughness/estimated", "/roughness/difference"]
+    return out + ["/log"]
+
+
+def _column_values(col):
+    """A Rerun component column (one list per row) as numpy: one value per row gives (rows,) for
+    scalars and (rows, 3) for vectors; strips of uniform length give (rows, points, 3); strings
+    give a list; anything ragged a Python list per row."""
+    import pyarrow as pa
+
+    col = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    lengths = col.value_lengths().to_numpy(zero_copy_only=False)
+    values = col.flatten()
+    if pa.types.is_list(values.type) or pa.types.is_large_list(values.type):
+        inner = _column_values(values)
+        if isinstance(inner, np.ndarray) and np.all(lengths == 1):
+            return inner
+        return col.to_pylist()
+    if pa.types.is_fixed_size_list(values.type):
+        arr = values.flatten().to_numpy(zero_copy_only=False).reshape(-1, values.type.list_size)
+        if lengths.size and np.all(lengths == 1):
+            return arr
+        if lengths.size and np.all(lengths == lengths[0]):
+            return arr.reshape(lengths.size, int(lengths[0]), values.type.list_size)
+        return col.to_pylist()
+    if pa.types.is_string(values.type) or pa.types.is_large_string(values.type):
+        return values.to_pylist() if np.all(lengths == 1) else col.to_pylist()
+    arr = values.to_numpy(zero_copy_only=False)
+    if np.all(lengths == 1):
+        return arr
+    return col.to_pylist()
+
+
+def read_recording(path) -> dict:
+    """Read a recording back (no GUI): entity path -> columns.
+
+    Each entry maps ``"rows"`` to the number of temporal rows, ``"sim_time"`` to seconds,
+    ``"position"`` to metres, and every component (e.g. ``"Scalars:scalars"``) to its values
+    (see ``_column_values``); static components are under ``"static"``. Also returns
+    ``"__store__"``: the recording's application and recording id, and whether the file holds
+    a blueprint.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    recordings = reader.recordings()
+    if not recordings:
+        raise ValueError(f"{path}: no recording in the file")
+    entry = recordings[0]
+    temporal: dict[str, list] = {}
+    static: dict[str, dict] = {}
+    for chunk in reader.store(store=entry).stream():
+        rb = chunk.to_record_batch()
+        if chunk.is_static:
+            for i, field in enumerate(rb.schema):
+                if (field.metadata or {}).get(b"rerun:kind") == b"data":
+                    static.setdefault(chunk.entity_path, {})[field.name] = _column_values(rb.column(i))
+            continue
+        temporal.setdefault(chunk.entity_path, []).append(rb)
+    out: dict = {"__store__": {"application_id": entry.application_id,
+                               "recording_id": entry.recording_id,
+                               "blueprints": len(reader.blueprints())}}
+    for entity, batches in temporal.items():
+        cols: dict = {}
+        names = []
+        for rb in batches:
+            names += [n for n in rb.schema.names if n not in names]
+        for name in names:
+            if name.startswith("rerun."):
+                continue
+            parts = [rb.column(name) for rb in batches if name in rb.schema.names]
+            if len(parts) != len(batches):
+                continue                                     # column absent from some chunk
+            col = pa.chunked_array(parts)
+            if name == "sim_time":
+                cols[name] = col.cast(pa.int64()).to_numpy() * 1e-9
+            elif name == "position":
+                cols[name] = col.to_numpy() * POSITION_UNIT_M
+            else:
+                cols[name] = _column_values(col)
+        if "sim_time" in cols and len(batches) > 1:
+            order = np.argsort(cols["sim_time"], kind="stable")
+            cols = {k: (v[order] if isinstance(v, np.ndarray) else [v[i] for i in order])
+                    for k, v in cols.items()}
+        cols["rows"] = sum(rb.num_rows for rb in batches)
+        cols["static"] = static.pop(entity, {})
+        out[entity] = cols
+    for entity, comps in static.items():
+        out[entity] = {"rows": 0, "static": comps}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# viewing
+
+def rerun_executable() -> list[str]:
+    """The command of the ``rerun`` CLI that ships with rerun-sdk (the viewer, ``rrd compare``).
+
+    The bundled binary itself where it exists: ``python -m rerun_cli`` (0.41) drops the binary's
+    exit status, so ``rrd compare`` through it always "succeeds"."""
+    import shutil
+    import sys
+
+    override = os.environ.get("RERUN_CLI_PATH")
+    if override:
+        return [override]
+    try:
+        import rerun_cli
+        exe = Path(rerun_cli.__file__).with_name("rerun" + (".exe" if os.name == "nt" else ""))
+        if exe.is_file():
+            return [str(exe)]
+    except ImportError:
+        pass
+    found = shutil.which("rerun")
+    return [found] if found else [sys.executable, "-m", "rerun"]
+
+
+def view_command(paths) -> str:
+    """The shell command that opens ``paths`` in the Rerun viewer."""
+    import shlex
+    return shlex.join(["rerun", *[str(p) for p in paths]])
+
+
+def vulkan_status() -> tuple[bool, str]:
+    """Whether the headless viewer can render here, and why (not).
+
+    On Linux it renders through Vulkan: this checks for the Vulkan loader and at least one
+    installable client driver (ICD), which a bare machine gets from Debian's
+    ``mesa-vulkan-drivers libvulkan1`` (Mesa's lavapipe, a CPU rasterizer). Other platforms
+    render through their own graphics API (Metal, Direct3D) and are assumed able to."""
+    import ctypes
+    import ctypes.util
+    import glob
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return True, f"{sys.platform}: the viewer renders through the platform's graphics API"
+    name = ctypes.util.find_library("vulkan") or "libvulkan.so.1"
+    try:
+        ctypes.CDLL(name)
+    except OSError:
+        return False, ("no Vulkan loader (libvulkan.so.1); install Debian's "
+                       "'mesa-vulkan-drivers libvulkan1' for the headless viewer")
+    dirs = ["/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d"]
+    icds = [f for d in dirs for f in glob.glob(os.path.join(d, "*.json"))]
+    env = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if env:
+        icds += [f for f in env.split(os.pathsep) if os.path.exists(f)]
+    if not icds:
+        return False, ("a Vulkan loader but no Vulkan driver (ICD); install Debian's "
+                       "'mesa-vulkan-drivers' for the headless viewer")
+    drivers = ", ".join(sorted(os.path.basename(f) for f in icds))
+    return True, f"Vulkan loader {name}; drivers: {drivers}"
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def screenshot(paths, png, *, position_m: float | None = None, timeout_s: float = 60.0):
+    """Open ``paths`` in a headless Rerun viewer, put the time cursor on ``position_m`` (the
+    wheel's x; default: the middle of the ``position`` timeline), save a screenshot of the whole
+    viewer at ``png`` and return the viewer's state (``ViewerState``: its views carry the
+    ``reports`` of anything that failed to visualize).
+
+    Needs a Vulkan driver (see :func:`vulkan_status`); raises ``RuntimeError`` otherwise.
+    """
+    import time
+
+    from rerun.experimental import ViewerClient
+
+    ok, why = vulkan_status()
+    if not ok:
+        raise RuntimeError(why)
+    paths = [str(Path(p).resolve()) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
+    png = Path(png).resolve()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    viewer = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True,
+                                memory_limit="2GB")
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                viewer.get_state()
+                break
+            except Exception:                           # not listening yet
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        viewer.open(paths)
+        state = viewer.get_state()
+        while state.loading or not state.views or not state.recordings or not all(
+                rec.timelines for rec in state.recordings):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the viewer did not finish loading {paths} in {timeout_s} s")
+            time.sleep(0.2)
+            state = viewer.get_state()
+        timeline = next((t for t in state.recordings[0].timelines if t.name == "position"), None)
+        if timeline is not None and timeline.start is not None:
+            at = (int(position_index(position_m)) if position_m is not None
+                  else (timeline.start + timeline.end) // 2)
+            viewer.set_time("position", sequence=int(at), play_state="paused")
+        # Chunks load on demand once the views ask for them: paint until two frames agree.
+        previous, image = None, viewer.take_screenshot()
+        while image != previous and time.monotonic() < deadline:
+            time.sleep(1.0)
+            previous, image = image, viewer.take_screenshot()
+        from scenarios.files import atomic_write
+        atomic_write(png, image)
+        return viewer.get_state()
+    finally:
+        viewer.quit()
