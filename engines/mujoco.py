@@ -19,21 +19,34 @@ Model (DESIGN.md, "Physics conventions" and "Facts about the engines")
   (1, -4, 6, -4, 1) stencil, with no coupling to twist). Beam bodies take ``gravcomp="1"``: no
   dead-load sag.
 * Damping: Rayleigh C = a M + b K fitted to ``damping_ratio`` in the rod model's own modes 1 and 2
-  (measured, see below). The a M half is joint damping a m_i on each vertical slide; the b K half
-  is the rod's elasticity ``damping``. MuJoCo's ``discrete`` integrator (needed for rod elasticity)
-  is an implicit-in-velocity Euler step whose effective inertia M + hD + h^2 K adds exactly h K of
-  stiffness-proportional damping, so the rod gets ``damping = b - h``; when the step exceeds b
-  (b is about 0.6 ms on the paper's bridge) the excess h - b is given back by an explicit force
-  (h - b) K du/dt (stable: its scalar step map has spectral radius < 1 at every frequency).
+  (measured, see below). The b K half is the rod's elasticity ``damping``. MuJoCo's ``discrete``
+  integrator (needed for rod elasticity) is an implicit-in-velocity Euler step whose effective
+  inertia M + hD + h^2 K adds exactly h K of stiffness-proportional damping, so the rod gets
+  ``damping = b - h``; when the step exceeds b (b is about 0.6 ms on the paper's bridge) the
+  excess h - b is given back by an explicit force (h - b) K du/dt (stable: its scalar step map
+  has spectral radius < 1 at every frequency). MuJoCo refuses joint damping on flex vertex
+  bodies, so the a M half (a h is about 4e-4 per step) is an explicit force -a m_i du_i/dt too.
 * Vehicle: a body on a vertical slide (gravity on; u_v = its slide coordinate, measured from the
   static equilibrium). Each step the suspension force is computed from the state: the wheel
   follows w = u_b(x) + R(x) with the exact kinematics dw/dt = du_b/dt + v du_b/dx + v R'(x)
   (u_b and its rates interpolated from the rod's vertices, R and R' from the roughness),
-  f_s = k (u_v - w) + c (du_v/dt - dw/dt) [+ m g preload]; m g - f_s is applied to the vehicle
-  and the contact force F = -m g + f_s (paper eq. 6) to the rod's vertices through the same
-  interpolation weights (``qfrc_applied``: the vertices are slide-only bodies, so this is
-  ``mj_applyFT`` at the vertex, and the weights are the contact point's Jacobian), so the
-  coupling is work-consistent. Rigid approach and departure: R only.
+  f_s = k (u_v - w) + c (du_v/dt - dw/dt) [+ m g preload]; the suspension's force is applied to
+  the vehicle and, equal and opposite, the contact force F = -m g + f_s (paper eq. 6) to the
+  rod's vertices through the same interpolation weights (``qfrc_applied``: the vertices are
+  slide-only bodies, so this is ``mj_applyFT`` at the vertex, and the weights are the contact
+  point's Jacobian), so the coupling is work-consistent. Rigid approach and departure: R only.
+* Time stepping of the coupling: MuJoCo advances q+ = q + h v+, so qvel is the velocity over a
+  step (v_(n+1/2)) and a force applied in step n must be the impulse of the suspension over
+  [t_n - h/2, t_n + h/2] divided by h (step 0: a half kick). The roughness input, whose short
+  wavelengths reach ~100 Hz at 10 m/s, enters that impulse exactly for the damper (c times the
+  rise of R over the step) and as its Simpson mean for the spring; the damper's own term is the
+  implicit midpoint c (v_(n-1/2) + v_(n+1/2)) / 2, solved in closed form. The velocity at t_n is
+  the mean of the two step velocities; the bridge's, an extrapolation (3 v_n - v_(n-1)) / 2.
+  Measured at 0.5 ms on paper-C: holding the force at t_n over the step (plain co-simulation)
+  leaves ü_v 1.3e-3 off the reference (first order); with a second-order velocity extrapolation
+  instead of the impulse it is 2e-4 off, yet the double-pass estimate, which amplifies
+  pass-to-pass differences by about 1 / (lambda - 1), still moved err2 by 0.5 percentage points;
+  with the impulse it is 8e-5 and 0.002 points.
 * Interpolation of the rod between its vertices: a C1 cubic (Hermite with central-difference
   vertex slopes, odd reflection at the pinned supports), so that the convective term v du_b/dx
   is continuous; ``interpolation="linear"`` is the piecewise-linear alternative.
@@ -51,6 +64,7 @@ wheel put into it, a runaway vehicle) raises ``EngineError``.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -70,27 +84,34 @@ GRAVITY = 9.81
 _BAD_STATE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
 
 
+def _g(value) -> str:
+    """A float for MJCF text, all digits kept."""
+    return format(float(value), ".17g")
+
+
 def _mjcf(bridge, n_seg: int, radius: float, timestep: float, rod_damping: float) -> str:
     """The MJCF text of the bridge rod (before the spec edits of :func:`_build_spec`)."""
     le = bridge.span_m / n_seg
     young = bridge.flexural_rigidity_N_m2 / (math.pi * radius**4 / 4.0)
     mass = bridge.mass_per_length_kg_m * le * (n_seg + 1)       # flexcomp splits it per point
     return f"""<mujoco model="vbi-bridge">
-  <option timestep="{timestep!r}" integrator="discrete" solver="Newton" gravity="0 0 {-GRAVITY!r}"/>
+  <option timestep="{_g(timestep)}" integrator="discrete" solver="Newton" gravity="0 0 {_g(-GRAVITY)}"/>
   <worldbody>
-    <flexcomp name="deck" type="grid" dim="1" count="{n_seg + 1} 1 1" spacing="{le!r} 1 1"
-              pos="{bridge.span_m / 2.0!r} 0 0" mass="{mass!r}" radius="{radius!r}" rgba=".6 .6 .65 1">
+    <flexcomp name="deck" type="grid" dim="1" count="{n_seg + 1} 1 1" spacing="{_g(le)} 1 1"
+              pos="{_g(bridge.span_m / 2.0)} 0 0" mass="{_g(mass)}" radius="{_g(radius)}" rgba=".6 .6 .65 1">
       <contact contype="0" conaffinity="0" selfcollide="none"/>
-      <elasticity young="{young!r}" poisson="0.3" damping="{rod_damping!r}"/>
+      <elasticity young="{_g(young)}" poisson="0.3" damping="{_g(rod_damping)}"/>
       <pin id="0 {n_seg}"/>
     </flexcomp>
   </worldbody>
 </mujoco>"""
 
 
-def _build_spec(bridge, n_seg, radius, timestep, rod_damping, slide_damping=0.0, vehicle_mass=None):
+def _build_spec(bridge, n_seg, radius, timestep, rod_damping, vehicle_mass=None):
     """An ``MjSpec`` of the rod (vertical slides only, no twist bodies) and optionally the vehicle."""
     spec = mujoco.MjSpec.from_string(_mjcf(bridge, n_seg, radius, timestep, rod_damping))
+    # a bad state must surface as an error, not as a silent reset to qpos0
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     for body in list(spec.bodies):
         if body.name.startswith("deck_twist"):
             spec.delete(body)
@@ -101,12 +122,11 @@ def _build_spec(bridge, n_seg, radius, timestep, rod_damping, slide_damping=0.0,
                     spec.delete(joint)
                 else:
                     joint.name = f"{body.name}_z"
-                    joint.damping = slide_damping
     if vehicle_mass is not None:
         car = spec.worldbody.add_body(name="vehicle", pos=[0.0, -3.0, 1.0])
         car.add_joint(name="vehicle_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0])
-        car.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[1.0, 0.5, 0.3], mass=vehicle_mass,
-                     contype=0, conaffinity=0, rgba=[0.8, 0.3, 0.2, 1.0])
+        car.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[1.0, 0.5, 0.3], contype=0,
+                     conaffinity=0, rgba=[0.8, 0.3, 0.2, 1.0], mass=vehicle_mass)
     return spec
 
 
@@ -221,7 +241,9 @@ class MujocoEngine(Engine):
     Parameters
     ----------
     segments_per_element : int
-        Rod edges per bridge element (``Bridge.n_elements``); 1 = the same mesh as the FE models.
+        Rod edges per bridge element (``Bridge.n_elements``). The rod is a lumped-mass
+        finite-difference beam, less accurate per edge than a Hermite element (f2 is 0.5 % low
+        with 25 edges, 0.13 % with 50), so the default 2 halves the edges.
     interpolation : {"cubic", "linear"}
         How u_b is read between the rod's vertices at the contact point.
     rod_radius_m : float
@@ -238,7 +260,7 @@ class MujocoEngine(Engine):
     name = "mujoco"
     default_step_s = 5e-4
 
-    def __init__(self, segments_per_element: int = 1, interpolation: str = "cubic",
+    def __init__(self, segments_per_element: int = 2, interpolation: str = "cubic",
                  rod_radius_m: float = 0.5, beam_rate_hz: float = 100.0):
         if not (isinstance(segments_per_element, int) and segments_per_element >= 1):
             raise ValueError(f"segments_per_element must be an integer >= 1; got {segments_per_element!r}")
@@ -253,6 +275,7 @@ class MujocoEngine(Engine):
         self.rod_radius_m = float(rod_radius_m)
         self.beam_rate_hz = beam_rate_hz
         self._rods: dict = {}
+        self._models: dict = {}
 
     def versions(self) -> dict:
         return versions_of("mujoco", "numpy")
@@ -261,8 +284,9 @@ class MujocoEngine(Engine):
     def rod(self, bridge) -> RodModel:
         """The (cached) linearized rod model of ``bridge``."""
         if bridge not in self._rods:
-            self._rods[bridge] = RodModel(bridge, bridge.n_elements * self.segments_per_element,
-                                          self.rod_radius_m)
+            n_seg = bridge.n_elements * self.segments_per_element
+            radius = min(self.rod_radius_m, 0.25 * bridge.span_m / n_seg)   # MuJoCo: < spacing
+            self._rods[bridge] = RodModel(bridge, n_seg, radius)
         return self._rods[bridge]
 
     def step_size(self, scenario) -> tuple[float, int]:
@@ -275,16 +299,27 @@ class MujocoEngine(Engine):
         return dt_sensor / sub, sub
 
     def build(self, scenario, pass_index: int = 0, timestep: float | None = None):
-        """The compiled ``(MjModel, RodModel, explicit damping)`` of one pass at step ``timestep``."""
+        """The compiled model of one pass at step ``timestep`` (default: the scenario's).
+
+        Returns ``(model, rod, damping)``: ``damping`` is the matrix D of the bridge damping force
+        -D du/dt applied explicitly each step (a M, minus (h - b) K when h exceeds b). The model
+        is compiled once per bridge and step and copied per call with the pass's vehicle mass.
+        """
         rod = self.rod(scenario.bridge)
         h = self.step_size(scenario)[0] if timestep is None else float(timestep)
-        ps = scenario.passes[pass_index]
-        beta = rod.rayleigh_beta
-        spec = _build_spec(scenario.bridge, rod.n_segments, rod.radius, h, max(beta - h, 0.0),
-                           slide_damping=rod.rayleigh_alpha * scenario.bridge.mass_per_length_kg_m * rod.le,
-                           vehicle_mass=scenario.vehicle.mass_kg + ps.added_mass_kg)
-        model = spec.compile()
-        return model, rod, max(h - beta, 0.0)
+        key = (scenario.bridge, h)
+        if key not in self._models:
+            beta = rod.rayleigh_beta
+            spec = _build_spec(scenario.bridge, rod.n_segments, rod.radius, h, max(beta - h, 0.0),
+                               vehicle_mass=1.0)
+            damping = rod.rayleigh_alpha * rod.mass - max(h - beta, 0.0) * rod.stiffness
+            self._models[key] = (spec.compile(), damping)
+        model, damping = self._models[key]
+        model = copy.copy(model)              # a private copy: the cache is never mutated
+        model.body_mass[model.body("vehicle").id] = (scenario.vehicle.mass_kg
+                                                     + scenario.passes[pass_index].added_mass_kg)
+        mujoco.mj_setConst(model, mujoco.MjData(model))
+        return model, rod, damping
 
     def natural_frequencies_hz(self, scenario, count: int = 2) -> np.ndarray:
         """Bridge frequencies [Hz] of the compiled rod: mj_fullM and the passive-force stiffness."""
@@ -295,10 +330,10 @@ class MujocoEngine(Engine):
 
         Linearizes one ``mj_step`` of the pass-0 model (``mjd_transitionFD``) at ``timestep``
         (default: the scenario's step) and converts the bridge eigenvalues lambda = exp(s h) to
-        f = |s| / 2 pi and zeta = -Re s / |s|, lowest first. The explicit damping correction used
-        when h exceeds the Rayleigh beta is included.
+        f = |s| / 2 pi and zeta = -Re s / |s|, lowest first. The explicit damping forces of the
+        time stepping (see :meth:`build`) are added to the step map.
         """
-        model, rod, extra = self.build(scenario, 0, timestep)
+        model, rod, damping = self.build(scenario, 0, timestep)
         h = model.opt.timestep
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
@@ -308,12 +343,11 @@ class MujocoEngine(Engine):
         nb = rod.n_segments - 1                  # bridge dofs come first, then the vehicle
         keep = np.r_[0:nb, nv:nv + nb]
         A = A[np.ix_(keep, keep)]
-        if extra > 0.0:                          # explicit force (h - beta) K v, applied each step
-            Kx = np.zeros_like(A)
-            Kx[nb:, nb:] = h * extra * np.linalg.solve(rod.mass, rod.stiffness)
-            # v+ gets h M^-1 f (first order: the metric factor is ~1 for the low modes)
-            Kx[:nb, nb:] = h * Kx[nb:, nb:]
-            A = A + Kx
+        # the explicit force -D v enters v+ through the step's effective inertia M + h b' K + h^2 K
+        metric = rod.mass + (h * max(rod.rayleigh_beta - h, 0.0) + h * h) * rod.stiffness
+        dv = -h * np.linalg.solve(metric, damping)
+        A[nb:, nb:] += dv
+        A[:nb, nb:] += h * dv
         lam = np.linalg.eigvals(A)
         s = np.log(lam.astype(complex)) / h
         s = s[s.imag > 1e-9]
@@ -324,7 +358,7 @@ class MujocoEngine(Engine):
     # ------------------------------------------------------------------ time stepping
     def _simulate(self, sc, pass_index: int) -> Record:
         h, sub = self.step_size(sc)
-        model, rod, extra = self.build(sc, pass_index, h)
+        model, rod, damping = self.build(sc, pass_index, h)
         data = mujoco.MjData(model)
         ps = sc.passes[pass_index]
         v = ps.speed_m_s
@@ -343,9 +377,29 @@ class MujocoEngine(Engine):
         R, Rp = sc.roughness.height(x), sc.roughness.slope(x)
         L = sc.bridge.span_m
         on = (x >= 0.0) & (x <= L)
-        idx, wn, wdn = rod.weights(x, cubic=self.interpolation == "cubic")
-        idx_mid, n_mid, _ = rod.weights(np.array([L / 2]), cubic=self.interpolation == "cubic")
+        cubic = self.interpolation == "cubic"
+        idx, wn, wdn = rod.weights(x, cubic=cubic)
+        idx_mid, n_mid, _ = rod.weights(np.array([L / 2]), cubic=cubic)
         beam_every = max(1, int(round(1.0 / (self.beam_rate_hz * h))))
+
+        # Vehicle stepping. MuJoCo advances q+ = q + h v+ (symplectic Euler), so its qvel is the
+        # velocity over a step, v_(n+1/2), and the force applied in step n is the impulse of the
+        # suspension over [t_n - h/2, t_n + h/2] (step 0: a half kick over [0, h/2]) divided by
+        # h. The roughness input, whose short wavelengths reach ~100 Hz at 10 m/s, enters that
+        # impulse exactly for the damper (c times the rise of R over the step) and as its
+        # Simpson average for the spring; the damper's own term is the implicit midpoint
+        # c (v_(n-1/2) + v_(n+1/2)) / 2, solved in closed form. The velocity at t_n is then the
+        # mean of the two step velocities, and the records hold the point values at t_n.
+        xh = -sc.approach_length_m + v * (np.arange(n_steps + 2) - 0.5) * h
+        Rh = sc.roughness.height(xh)          # a uniform grid: the fast path of the roughness
+        Rh[0] = sc.roughness.height(x[:1] + 0.25 * v * h)[0]
+        tau = np.full(n_steps + 1, h)
+        tau[0] = 0.5 * h
+        r_rise = Rh[1:] - Rh[:-1]             # R(x_(n+1/2)) - R(x_(n-1/2))
+        r_rise[0] = Rh[1] - R[0]
+        r_mean = (Rh[:-1] + 4 * R + Rh[1:]) / 6
+        r_mean[0] = (R[0] + 4 * Rh[0] + Rh[1]) / 6
+        half = c * tau / (2 * m)
 
         qpos, qvel, qfrc = data.qpos, data.qvel, data.qfrc_applied
         qpos[iv] = R[0]                       # static equilibrium over R(x0), at rest
@@ -361,53 +415,69 @@ class MujocoEngine(Engine):
         beam_t = t[::beam_every]
         beam_disp = np.zeros((beam_t.size, rod.n_segments + 1))
         work = 0.0                            # work of the contact force on the bridge [J]
-        prev = None                           # (idx, weights, F) of the last step's load
+        energy_ratio = 0.0                    # max of bridge energy / work (< 1: no energy made)
+        prev = None                           # (idx, weights, F, u_b) of the last step's load
+        # the bridge's velocities at t_n: extrapolated from its two last step velocities
+        vprev = qvel.copy()
+        warn_codes = [(name, int(getattr(mujoco.mjtWarning, name))) for name in _BAD_STATE_WARNINGS]
+        b_new, b_old = 1.0, 0.0
         for n in range(n_steps + 1):
-            u, ud = qpos[iv], qvel[iv]
+            u, v_in = qpos[iv], qvel[iv]
             if on[n]:
                 ii, ww, dd = idx[n], wn[n], wdn[n]
-                zq, zv = qpos[ii], qvel[ii]
+                zq = qpos[ii]
+                zv = b_new * qvel[ii] - b_old * vprev[ii]
                 wb = ww @ zq
-                w = wb + R[n]
-                wd = ww @ zv + v * (dd @ zq) + v * Rp[n]
+                wbd = ww @ zv + v * (dd @ zq)
             else:
-                wb = 0.0
-                w = R[n]
-                wd = v * Rp[n]
-            fs = k * (u - w) + c * (ud - wd)
-            F = fs - mg
+                wb = wbd = 0.0
+            # v_out (1 + half) = v_in (1 - half) - tau/m k (u - w_mean) + c/m (R rise + tau dw_b/dt)
+            v_out = (v_in * (1.0 - half[n]) - tau[n] / m * k * (u - wb - r_mean[n])
+                     + c / m * (r_rise[n] + tau[n] * wbd)) / (1.0 + half[n])
+            ud = v_in if n == 0 else 0.5 * (v_in + v_out)
+            w = wb + R[n]
+            wd = wbd + v * Rp[n]
+            fs = k * (u - w) + c * (ud - wd)  # suspension force at t_n (on the body: -fs)
             if prev is not None:              # power of last step's load over the step
                 work += prev[2] * (prev[1] @ qpos[prev[0]] - prev[3])
             if n % sub == 0:
                 j = n // sub
-                out[0, j], out[1, j], out[2, j], out[3, j], out[4, j] = u, ud, -fs / m, w, F
+                out[0, j], out[1, j], out[2, j], out[3, j], out[4, j] = u, ud, -fs / m, w, fs - mg
                 out[5, j] = wb
                 out[6, j] = n_mid[0] @ qpos[idx_mid[0]]
                 zb = qpos[:nb]
                 energy = 0.5 * (Mb @ (qvel[:nb] ** 2)) + 0.5 * (zb @ Kb @ zb)
-                if not (math.isfinite(energy) and math.isfinite(u) and math.isfinite(ud)):
+                if not (math.isfinite(energy) and math.isfinite(u) and math.isfinite(v_out)):
                     raise EngineError(f"mujoco: non-finite state at t = {t[n]:.4f} s "
                                       f"(the simulation went unstable; reduce solver_step_s)")
-                if energy > 1.5 * max(work, 0.0) + 1e-3 * e_scale or abs(u - w) > 1e3 * r_scale:
-                    raise EngineError(f"mujoco: energy blow-up at t = {t[n]:.4f} s (bridge energy "
-                                      f"{energy:.3g} J against {work:.3g} J of work done on it; "
-                                      f"|u_v - w| = {abs(u - w):.3g} m); reduce solver_step_s")
+                if work > 1e-3 * e_scale:
+                    energy_ratio = max(energy_ratio, energy / work)
+                if energy > 1.5 * max(work, 0.0) + 1e-3 * e_scale:
+                    raise EngineError(f"mujoco: energy blow-up at t = {t[n]:.4f} s: the bridge holds "
+                                      f"{energy:.3g} J but the wheel did {work:.3g} J of work on it "
+                                      f"(unstable; reduce solver_step_s)")
+                if abs(u - w) > 1e3 * r_scale:
+                    raise EngineError(f"mujoco: the vehicle ran away at t = {t[n]:.4f} s "
+                                      f"(|u_v - w| = {abs(u - w):.3g} m; unstable, reduce solver_step_s)")
             if n % beam_every == 0:
                 beam_disp[n // beam_every, 1:-1] = qpos[:nb]
             if n == n_steps:
                 break
+            f_body = m * (v_out - v_in) / h   # the suspension's mean force on the body
             qfrc[:] = 0.0
-            qfrc[iv] = -fs + mg               # the vehicle: gravity (in the model) + suspension
+            qfrc[iv] = f_body + mg            # gravity (-m g) is in the model
             if on[n]:
+                F = -f_body - mg              # equal and opposite, on the deck
                 np.add.at(qfrc, ii, ww * F)
-                prev = (ii, ww, F, ww @ zq)
+                prev = (ii, ww, F, wb)
             else:
                 prev = None
-            if extra > 0.0:                   # give back the discrete integrator's excess h K
-                qfrc[:nb] += extra * (Kb @ qvel[:nb])
+            qfrc[:nb] -= damping @ qvel[:nb]  # a M and the discrete integrator's excess h K
+            vprev[:] = qvel
+            b_new, b_old = (2.0, 1.0) if n == 0 else (1.5, 0.5)
             mujoco.mj_step(model, data)
-            for name in _BAD_STATE_WARNINGS:
-                if data.warning[getattr(mujoco.mjtWarning, name)].number:
+            for name, code in warn_codes:
+                if data.warning[code].number:
                     raise EngineError(f"mujoco: {name} at t = {data.time:.4f} s (the simulation "
                                       f"went unstable; reduce solver_step_s)")
 
@@ -423,7 +493,8 @@ class MujocoEngine(Engine):
                 "n_elements": sc.bridge.n_elements, "n_segments": rod.n_segments,
                 "interpolation": self.interpolation,
                 "rayleigh": {"alpha": rod.rayleigh_alpha, "beta": rod.rayleigh_beta,
-                             "rod_damping": max(rod.rayleigh_beta - h, 0.0), "explicit": extra},
+                             "rod_damping": max(rod.rayleigh_beta - h, 0.0),
+                             "explicit_stiffness_damping": -max(h - rod.rayleigh_beta, 0.0)},
                 "physics": {"convective_term": True, "interaction": True, "contact": "bilateral"},
-                "lift_off_fraction": 0.0}
+                "lift_off_fraction": 0.0, "energy_to_work_max": energy_ratio}
         return Record(t=t_sensor, x=xs, acc=out[2], truth=truth, meta=meta)
