@@ -1,0 +1,507 @@
+"""The Exudyn engine: an ANCF flexible-beam bridge with a sliding-joint sprung-mass vehicle.
+
+Model (DESIGN.md, "Physics conventions" and "Facts about the engines")
+----------------------------------------------------------------------
+* Bridge: ``n_elements`` ``ObjectANCFCable2D`` elements on ``NodePoint2DSlope1`` nodes, bending
+  stiffness EI, a realistic axial stiffness EA, mass per length m-bar, simply supported by
+  ``CoordinateConstraint``s (x and y fixed at the left end, y at the right end), no dead load.
+  Rayleigh damping C = alpha M + beta K fitted to ``damping_ratio`` in the first two bending modes
+  *of this model* (measured with ``ComputeODE2Eigenvalues``): beta K as the cable's
+  ``bendingDamping = beta EI`` and ``axialDamping = beta EA``, alpha M as an ``ObjectGenericODE2``
+  whose damping matrix is alpha times the cable mass matrix that Exudyn itself assembles.
+* Road: the rigid approach and departure slabs are ANCF cables whose nodes are fixed, so the wheel
+  slides from slab to deck to slab on one ``ObjectJointSliding2D``.
+* Vehicle: a massless wheel (``NodePoint2D`` + ``MassPoint2D`` of zero mass) held on the road by the
+  sliding joint (``useClassicalFormulation=False``; the classical one applies the load one step
+  ahead) and driven at constant speed by a ``CoordinateConstraint`` whose offset is v t; the sprung
+  mass (``Node1D`` + ``Mass1D``) sits on a ``CoordinateSpringDamper`` whose
+  ``springForceUserFunction`` subtracts the roughness, f_s = k (u_v - y_w - R(x)) + c (du_v/dt -
+  dy_w/dt - v R'(x)). Because the wheel slides on the deformed deck, dy_w/dt contains the
+  convective term v du_b/dx exactly (the default physics). The weight -m g acts on the wheel, so
+  the body coordinate is u_v measured from static equilibrium and the force that the wheel passes
+  to the road is the paper's F = -m g + f_s.
+* Time integration: generalized-alpha (index 3, spectral radius 0.6) at a fixed step (the sensor
+  step unless the scenario sets ``solver_step_s``), sparse LU, Newton with modified Jacobians and
+  an absolute residual tolerance a safe factor above the model's round-off floor (the cable's
+  axial forces, EA times the rounding of nodal x coordinates; Exudyn's frame is centred on
+  midspan to halve it). A relative tolerance would not do: the residual's scale, the wheel load,
+  changes from step to step on a rough road.
+* Kinks: the wheel's massless vertical coordinate is algebraic; where its path has a kink
+  (leaving the deck while the deck's end rotates, and in general entering it) its velocity
+  jumps, which index-3 generalized-alpha answers with a ringing of the acceleration that decays
+  only by the spectral radius per step (it alone would cost 1.6e-3 relative RMS of u_v'' on the
+  smooth bridge). The engine therefore restarts the integrator at those instants with the wheel's
+  right-hand velocity (an event restart, as event-driven ODE solvers do); the restart also starts
+  the deck segment with a fresh Jacobian.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+
+import numpy as np
+import scipy.sparse
+
+import exudyn as exu
+from exudyn import itemInterface as ei
+
+from .base import Engine, EngineError, Record, sample_times, versions_of
+from .reference import GRAVITY
+
+__all__ = ["ExudynEngine"]
+
+_OVT = exu.OutputVariableType
+#: Extra length [m] of the rigid slabs beyond the travelled path, so the wheel never leaves them.
+_SLAB_MARGIN = 1.0
+#: Newton's residual cannot fall below the round-off of the cable's axial forces (about
+#: eps |X| EA / le per axial coordinate, |X| the distance from the origin of Exudyn's frame). The
+#: automatic tolerance is this many times the static residual of the unloaded deck, which measures
+#: that round-off (the floor seen in time stepping is up to about 20 times the static value).
+_FLOOR_SAFETY = 60.0
+
+
+class _Model:
+    """One assembled Exudyn system of a pass, with the item numbers the engine reads back."""
+
+
+class ExudynEngine(Engine):
+    """The Exudyn engine (see the module docstring).
+
+    Parameters
+    ----------
+    substeps : int
+        Solver steps per sensor sample when the scenario leaves ``solver_step_s`` unset.
+    spectral_radius : float
+        Generalized-alpha spectral radius at infinite frequency, in [0, 1).
+    axial_stiffness_N : float
+        EA [N] of the ANCF cable (axial modes stay far above the bending modes of interest).
+    newton_tolerance_N : float, optional
+        Absolute tolerance [N] of Newton's residual (the residual's scale is the wheel load m g).
+        None: a safe factor above the model's own round-off floor, about 3e-3 N (3e-7 m g) on the
+        paper's bridge; the value used is in the record's meta as ``newton_tolerance_N``.
+    newton_max_iterations : int
+        Newton iterations allowed per step before the step counts as not converged.
+    restart_at_kinks : bool
+        Restart the integrator where the wheel enters and leaves the deck (see the module
+        docstring); False integrates the pass in one go.
+    beam_rate_hz : float
+        Rate [Hz] of the nodal-displacement truth channel kept for visualization.
+    """
+
+    name = "exudyn"
+
+    def __init__(self, substeps: int = 1, spectral_radius: float = 0.6,
+                 axial_stiffness_N: float = 7.0e10, newton_tolerance_N: float | None = None,
+                 newton_max_iterations: int = 25, restart_at_kinks: bool = True,
+                 beam_rate_hz: float = 100.0):
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f"substeps must be an integer >= 1; got {substeps!r}")
+        if not 0.0 <= spectral_radius < 1.0:
+            raise ValueError(f"spectral_radius must be in [0, 1); got {spectral_radius!r}")
+        if not axial_stiffness_N > 0:
+            raise ValueError(f"axial_stiffness_N must be > 0; got {axial_stiffness_N!r}")
+        if newton_tolerance_N is not None and not newton_tolerance_N > 0:
+            raise ValueError(f"newton_tolerance_N must be > 0 or None; got {newton_tolerance_N!r}")
+        if not (isinstance(newton_max_iterations, int) and newton_max_iterations >= 1):
+            raise ValueError(f"newton_max_iterations must be an integer >= 1; "
+                             f"got {newton_max_iterations!r}")
+        if not beam_rate_hz > 0:
+            raise ValueError(f"beam_rate_hz must be > 0; got {beam_rate_hz!r}")
+        self.substeps = substeps
+        self.spectral_radius = float(spectral_radius)
+        self.axial_stiffness_N = float(axial_stiffness_N)
+        self.newton_tolerance_N = None if newton_tolerance_N is None else float(newton_tolerance_N)
+        self.newton_max_iterations = newton_max_iterations
+        self.restart_at_kinks = bool(restart_at_kinks)
+        self.beam_rate_hz = float(beam_rate_hz)
+        self._modal: dict = {}
+
+    def versions(self) -> dict:
+        return versions_of("exudyn", "numpy")
+
+    def settings(self) -> dict:
+        """The engine's numerical settings (recorded in every record's meta)."""
+        return {"substeps": self.substeps, "spectral_radius": self.spectral_radius,
+                "axial_stiffness_N": self.axial_stiffness_N,
+                "newton_tolerance_N": self.newton_tolerance_N,
+                "newton_max_iterations": self.newton_max_iterations,
+                "restart_at_kinks": self.restart_at_kinks, "beam_rate_hz": self.beam_rate_hz}
+
+    # ------------------------------------------------------------------ the bridge on its own
+    def natural_frequencies_hz(self, scenario, count: int = 2) -> np.ndarray:
+        """The first ``count`` bending frequencies [Hz] of this engine's ANCF bridge.
+
+        Measured with ``ComputeODE2Eigenvalues`` on the assembled cable model, with the supports'
+        vertical coordinates and the axial coordinates held fixed (so that no axial mode is
+        counted as a bending mode).
+        """
+        omega = self._bridge_modal(scenario.bridge)["omega"]
+        if not (isinstance(count, int) and 1 <= count <= omega.size):
+            raise ValueError(f"count must be an integer in [1, {omega.size}]; got {count!r}")
+        return omega[:count] / (2 * math.pi)
+
+    def _bridge_modal(self, bridge) -> dict:
+        """Bending circular frequencies, Rayleigh coefficients and mass matrix of the bridge."""
+        key = (bridge, self.axial_stiffness_N)
+        if key in self._modal:
+            return self._modal[key]
+        sc_ = exu.SystemContainer()
+        mbs = sc_.AddSystem()
+        nodes, _ = _add_bridge_cables(mbs, bridge, self.axial_stiffness_N, 0.0,
+                                      -0.5 * bridge.span_m)
+        mbs.Assemble()
+        n_ode2 = 4 * len(nodes)
+        # bending modes: hold the supports' vertical coordinates and every axial coordinate (x and
+        # slope x; about the straight beam, bending and axial motion decouple)
+        axial = [4 * i + j for i in range(len(nodes)) for j in (0, 2)]
+        fixed = sorted(set(axial) | {1, n_ode2 - 3})
+        lam, _ = mbs.ComputeODE2Eigenvalues(constrainedCoordinates=fixed, useAbsoluteValues=True)
+        omega = np.sqrt(np.asarray(lam))
+        # the mass matrix Exudyn assembles for the cables (for the alpha M part of the damping)
+        solver = exu.MainSolverStatic()
+        settings = exu.SimulationSettings()
+        settings.solution.file.write = False
+        settings.solution.sensors.active = False
+        with _quiet():
+            solver.InitializeSolver(mbs, settings)
+            solver.ComputeMassMatrix(mbs)
+            mass = np.array(solver.GetSystemMassMatrix())
+            solver.ComputeODE2RHS(mbs)        # at rest: pure round-off of the internal forces
+            floor = float(np.linalg.norm(solver.GetSystemResidual()))
+            solver.FinalizeSolver(mbs, settings)
+        w1, w2 = omega[0], omega[1]
+        xi = bridge.damping_ratio
+        mass[np.abs(mass) < 1e-14 * np.abs(mass).max()] = 0.0
+        out = {"omega": omega, "mass": mass, "residual_floor": floor,
+               "rayleigh_alpha": 2 * xi * w1 * w2 / (w1 + w2), "rayleigh_beta": 2 * xi / (w1 + w2)}
+        self._modal[key] = out
+        return out
+
+    # ------------------------------------------------------------------ one pass
+    def _simulate(self, sc, pass_index: int) -> Record:
+        t_sensor = sample_times(sc, pass_index)
+        dt_sensor = 1.0 / sc.sensor.sampling_rate_hz
+        if sc.solver_step_s is None:
+            sub = self.substeps
+        else:
+            sub = max(1, int(round(dt_sensor / sc.solver_step_s)))
+            if abs(dt_sensor / sub - sc.solver_step_s) > 1e-6 * sc.solver_step_s:
+                raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
+                                 f"got {sc.solver_step_s}")
+        h = dt_sensor / sub
+        n_steps = (t_sensor.size - 1) * sub
+        model = self._build(sc, pass_index, h, n_steps)
+        rows = self._integrate(model, h, n_steps)
+        s = slice(0, None, sub)
+        ps = sc.passes[pass_index]
+        v = ps.speed_m_s
+        t = np.arange(n_steps + 1) * h
+        x = -sc.approach_length_m + v * t
+        R = model.R
+        wy = rows["wheel_y"]
+        on = (x >= 0.0) & (x <= sc.bridge.span_m)
+        bridge_disp = np.where(on, wy, 0.0)
+        m = model.mass
+        beam_every = max(1, int(round(1.0 / (self.beam_rate_hz * h))))
+        truth = {
+            "vehicle_disp": rows["u"][s], "vehicle_vel": rows["ud"][s],
+            "contact_disp": (wy + R)[s], "bridge_disp": bridge_disp[s],
+            "contact_force": (rows["fs"] - m * GRAVITY)[s],
+            "midspan_disp": rows["mid"][s], "lift_off": np.zeros(t_sensor.size),
+            "beam_x": model.node_x, "beam_t": t[::beam_every],
+            "beam_disp": rows["nodes"][::beam_every],
+        }
+        meta = {"engine": self.name, "versions": self.versions(), "settings": self.settings(),
+                "solver_step_s": h,
+                "integrator": f"generalized-alpha index 3, spectral radius {self.spectral_radius}",
+                "n_elements": sc.bridge.n_elements,
+                "rayleigh_alpha": model.alpha, "rayleigh_beta": model.beta,
+                "newton_tolerance_N": model.newton_tolerance,
+                "restarts_at_s": [float(n * h) for n in model.restarts],
+                "newton_iterations": model.newton_iterations,
+                "jacobian_evaluations": model.jacobians,
+                "physics": {"convective_term": sc.physics.convective_term,
+                            "interaction": sc.physics.interaction, "contact": sc.physics.contact},
+                "lift_off_fraction": 0.0}
+        return Record(t=t_sensor, x=x[s], acc=rows["udd"][s], truth=truth, meta=meta)
+
+    def _build(self, sc, pass_index: int, h: float, n_steps: int) -> _Model:
+        """Assemble the Exudyn system of pass ``pass_index``."""
+        bridge = sc.bridge
+        modal = self._bridge_modal(bridge)
+        alpha, beta = modal["rayleigh_alpha"], modal["rayleigh_beta"]
+        ps = sc.passes[pass_index]
+        v = ps.speed_m_s
+        m = sc.vehicle.mass_kg + ps.added_mass_kg
+        k, c = sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m
+        span = bridge.span_m
+        x0 = -sc.approach_length_m
+        x_end = span + sc.departure_length_m
+
+        shift = -0.5 * span          # Exudyn's X = x - L/2 halves the round-off floor (see above)
+        sc_ = exu.SystemContainer()
+        mbs = sc_.AddSystem()
+        ground = mbs.AddNode(ei.NodePointGround())
+        m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+
+        def fix(node, coordinate):
+            mk = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=node, coordinate=coordinate))
+            mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[m_ground, mk]))
+
+        def slab(xa, xb):
+            # a rigid road segment: a cable whose nodes are fixed (its own stiffness is irrelevant)
+            na = [mbs.AddNode(ei.NodePoint2DSlope1(
+                referenceCoordinates=[xx + shift, 0.0, 1.0, 0.0])) for xx in (xa, xb)]
+            for nd in na:
+                for cc in range(4):
+                    fix(nd, cc)
+            return mbs.AddObject(ei.ObjectANCFCable2D(
+                nodeNumbers=na, length=xb - xa, massPerLength=1.0, bendingStiffness=1.0,
+                axialStiffness=1.0))
+
+        slab_start = min(x0, 0.0) - _SLAB_MARGIN
+        cables = [slab(slab_start, 0.0)]
+        nodes, elements = _add_bridge_cables(mbs, bridge, self.axial_stiffness_N, beta, shift)
+        cables += elements
+        fix(nodes[0], 0)
+        fix(nodes[0], 1)
+        fix(nodes[-1], 1)
+        cables.append(slab(span, max(x_end, span) + _SLAB_MARGIN))
+        if alpha > 0:
+            n = modal["mass"].shape[0]
+            damping = exu.MatrixContainer()
+            damping.SetWithSparseMatrix(scipy.sparse.csr_matrix(alpha * modal["mass"]),
+                                        numberOfRows=n, numberOfColumns=n, useDenseMatrix=False)
+            zero = exu.MatrixContainer()
+            zero.SetWithSparseMatrix(scipy.sparse.csr_matrix((n, n)), numberOfRows=n,
+                                     numberOfColumns=n, useDenseMatrix=False)
+            mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=nodes, massMatrix=zero,
+                                               dampingMatrix=damping))
+
+        # the massless wheel: driven along x, held on the road by the sliding joint
+        wheel = mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[x0 + shift, 0.0],
+                                           initialCoordinates=[0.0, 0.0],
+                                           initialVelocities=[v, 0.0]))
+        mbs.AddObject(ei.ObjectMassPoint2D(nodeNumber=wheel, mass=0.0))
+        m_wheel = mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=wheel))
+        m_wheel_x = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=wheel, coordinate=0))
+        m_wheel_y = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=wheel, coordinate=1))
+        mbs.AddObject(ei.CoordinateConstraint(
+            markerNumbers=[m_ground, m_wheel_x],
+            offsetUserFunction=lambda mbs_, t, item, offset: v * t,
+            offsetUserFunction_t=lambda mbs_, t, item, offset: v))
+        cable_markers = [mbs.AddMarker(ei.MarkerBodyCable2DCoordinates(bodyNumber=e))
+                         for e in cables]
+        lengths = [mbs.GetObjectParameter(e, "length") for e in cables]
+        offsets = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+        data = mbs.AddNode(ei.NodeGenericData(numberOfDataCoordinates=2,
+                                              initialCoordinates=[0, x0 - slab_start]))
+        mbs.AddObject(ei.ObjectJointSliding2D(
+            markerNumbers=[m_wheel, cable_markers[0]], slidingMarkerNumbers=cable_markers,
+            slidingMarkerOffsets=offsets, nodeNumber=data, useClassicalFormulation=False))
+        mbs.AddLoad(ei.LoadCoordinate(markerNumber=m_wheel_y, load=-m * GRAVITY))
+
+        # the sprung mass and its suspension, carrying R(x) and v R'(x)
+        t_grid = np.arange(n_steps + 1) * h
+        R = sc.roughness.height(x0 + v * t_grid)
+        Rp = sc.roughness.slope(x0 + v * t_grid)
+        rough = sc.roughness
+        body = mbs.AddNode(ei.Node1D(referenceCoordinates=[0.0], initialCoordinates=[float(R[0])],
+                                     initialVelocities=[0.0]))
+        mbs.AddObject(ei.ObjectMass1D(nodeNumber=body, mass=m))
+        m_body = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=body, coordinate=0))
+        inv_h = 1.0 / h
+
+        def suspension(mbs_, t, item, displacement, velocity, stiffness, damping, offset):
+            i = int(round(t * inv_h))
+            if 0 <= i <= n_steps and abs(i * h - t) <= 1e-9 * h:
+                r, rp = R[i], Rp[i]
+            else:                                     # off the step grid: evaluate the profile
+                xx = np.array([x0 + v * t])
+                r, rp = float(rough.height(xx)[0]), float(rough.slope(xx)[0])
+            return stiffness * (displacement - r) + damping * (velocity - v * rp)
+
+        spring = mbs.AddObject(ei.CoordinateSpringDamper(
+            markerNumbers=[m_wheel_y, m_body], stiffness=k, damping=c,
+            springForceUserFunction=suspension))
+
+        # sensors, stored in memory at every step
+        def sensor(item, **kw):
+            return mbs.AddSensor(item(storeInternal=True, writeToFile=False, **kw))
+
+        le = span / bridge.n_elements
+        i_mid = min(int(math.floor(0.5 * span / le)), bridge.n_elements - 1)
+        sensors = {
+            "u": sensor(ei.SensorNode, nodeNumber=body, outputVariableType=_OVT.Coordinates),
+            "ud": sensor(ei.SensorNode, nodeNumber=body, outputVariableType=_OVT.Coordinates_t),
+            "udd": sensor(ei.SensorNode, nodeNumber=body, outputVariableType=_OVT.Coordinates_tt),
+            "wheel_y": sensor(ei.SensorNode, nodeNumber=wheel,
+                              outputVariableType=_OVT.Displacement),
+            "fs": sensor(ei.SensorObject, objectNumber=spring, outputVariableType=_OVT.Force),
+            "mid": sensor(ei.SensorBody, bodyNumber=elements[i_mid],
+                          localPosition=[0.5 * span - i_mid * le, 0.0, 0.0],
+                          outputVariableType=_OVT.Displacement),
+        }
+        node_sensors = [sensor(ei.SensorNode, nodeNumber=nd, outputVariableType=_OVT.Displacement)
+                        for nd in nodes]
+        mbs.Assemble()
+
+        model = _Model()
+        model.system_container = sc_
+        model.mbs = mbs
+        model.sensors = sensors
+        model.node_sensors = node_sensors
+        model.node_x = np.array([i * le for i in range(len(nodes))])
+        model.R = R
+        model.mass = m
+        model.alpha, model.beta = alpha, beta
+        model.newton_tolerance = (self.newton_tolerance_N if self.newton_tolerance_N is not None
+                                  else _FLOOR_SAFETY * modal["residual_floor"])
+        model.wheel_y_index = mbs.GetNodeODE2Index(wheel) + 1
+        model.first_bridge_node_index = mbs.GetNodeODE2Index(nodes[0])
+        model.speed = v
+        # restarts where the wheel's path has a kink: onto the deck and off it
+        kinks = {}                        # step -> (onto the deck?, is the kink on the step?)
+        for onto_deck, x_kink in ((True, 0.0), (False, span)):
+            n_k = int(math.ceil((x_kink - x0) / (v * h) - 1e-9))
+            if 0 < n_k < n_steps:
+                kinks[n_k] = (onto_deck, abs(x0 + v * n_k * h - x_kink) <= 1e-9 * max(1.0, span))
+        model.restarts = sorted(kinks) if self.restart_at_kinks else []
+        model.kinks = kinks
+        return model
+
+    def _settings(self, h: float, tolerance: float) -> "exu.SimulationSettings":
+        s = exu.SimulationSettings()
+        ti = s.timeIntegration
+        ti.generalizedAlpha.spectralRadius = self.spectral_radius
+        ti.generalizedAlpha.computeInitialAccelerations = True
+        ti.newton.relativeTolerance = 1e-12         # the absolute tolerance decides
+        ti.newton.absoluteTolerance = tolerance
+        ti.newton.maxIterations = self.newton_max_iterations
+        ti.newton.useModifiedNewton = True
+        ti.adaptiveStep = False                     # a failed step is an error, not a smaller one
+        ti.discontinuous.iterationTolerance = 1e-9  # redo a step whose wheel crossed an element end
+        ti.verboseMode = 0
+        s.solution.file.write = False
+        s.solution.sensors.writePeriod = h
+        s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+        s.show.statistics = False
+        return s
+
+    def _integrate(self, model: _Model, h: float, n_steps: int) -> dict:
+        """Run the pass segment by segment; return every channel at every step."""
+        mbs = model.mbs
+        bounds = [0] + model.restarts + [n_steps]
+        parts: dict = {}
+        model.newton_iterations = 0
+        model.jacobians = 0
+        for seg, (n_a, n_b) in enumerate(zip(bounds[:-1], bounds[1:])):
+            if seg > 0:
+                self._restart_state(model, onto_deck=model.kinks[n_a][0])
+            settings = self._settings(h, model.newton_tolerance)
+            ti = settings.timeIntegration
+            ti.startTime = n_a * h
+            ti.endTime = n_b * h
+            ti.numberOfSteps = n_b - n_a
+            self._solve(mbs, settings)
+            solver = mbs.sys["dynamicSolver"]
+            model.newton_iterations += int(solver.it.newtonStepsCount)
+            model.jacobians += int(solver.it.newtonJacobiCount)
+            cols = {name: mbs.GetSensorStoredData(sn) for name, sn in model.sensors.items()}
+            seg_rows = {"u": cols["u"][:, 1], "ud": cols["ud"][:, 1], "udd": cols["udd"][:, 1],
+                        "wheel_y": cols["wheel_y"][:, 2], "fs": cols["fs"][:, 1],
+                        "mid": cols["mid"][:, 2],
+                        "nodes": np.column_stack([mbs.GetSensorStoredData(sn)[:, 2]
+                                                  for sn in model.node_sensors])}
+            n_rows = n_b - n_a + 1
+            for name, arr in seg_rows.items():
+                if arr.shape[0] != n_rows:
+                    raise EngineError(f"exudyn: segment {seg} stored {arr.shape[0]} samples of "
+                                      f"{name}, expected {n_rows}")
+                if seg == 0:
+                    parts[name] = [arr]
+                elif model.kinks[n_a][1]:
+                    # the kink is on this sample: keep the previous segment's value there (the
+                    # wheel still counts as on the side it came from, as in the reference engine)
+                    parts[name].append(arr[1:])
+                else:                             # the kink was inside the last step: restart's
+                    parts[name][-1] = parts[name][-1][:-1]
+                    parts[name].append(arr)
+        return {name: np.concatenate(p) for name, p in parts.items()}
+
+    def _restart_state(self, model: _Model, onto_deck: bool) -> None:
+        """Make the current state the initial state, with the wheel's right-hand velocity."""
+        sd = model.mbs.systemData
+        current = exu.ConfigurationType.Current
+        sd.SetSystemState(systemStateList=sd.GetSystemState(configuration=current),
+                          configuration=exu.ConfigurationType.Initial)
+        vel = np.array(sd.GetODE2Coordinates_t(configuration=current))
+        if onto_deck:           # on the deck at its fixed support: dy/dt = v du_b/dx there
+            i = model.first_bridge_node_index
+            q = np.array(sd.GetODE2Coordinates(configuration=current))
+            vel[model.wheel_y_index] = model.speed * q[i + 3] / (1.0 + q[i + 2])
+        else:                   # onto the rigid departure slab
+            vel[model.wheel_y_index] = 0.0
+        sd.SetODE2Coordinates_t(coordinates=list(vel), configuration=exu.ConfigurationType.Initial)
+
+    @staticmethod
+    def _solve(mbs, settings) -> None:
+        """Run ``SolveDynamic``; raise EngineError with the time and the reason if it fails."""
+        try:
+            with _quiet():
+                ok = mbs.SolveDynamic(settings, showCausingItems=False)
+        except Exception as exc:                  # exudyn raises SolverError (or another error)
+            ok = False
+            raised = f"{type(exc).__name__}: {exc}"
+        else:
+            raised = ""
+        if ok:
+            return
+        solver = mbs.sys.get("dynamicSolver") if hasattr(mbs.sys, "get") else None
+        t = mbs.systemData.GetTime()
+        reasons = []
+        if solver is not None:
+            conv = solver.conv
+            newton = settings.timeIntegration.newton
+            if conv.linearSolverFailed:
+                reasons.append("the linear solver failed (singular system matrix)")
+            elif conv.newtonSolutionDiverged:
+                reasons.append("Newton's iteration diverged")
+            elif not conv.newtonConverged:
+                reasons.append(f"Newton's residual stayed at {conv.residual:.3g} N, above the "
+                               f"tolerance {newton.absoluteTolerance:.3g} N, after "
+                               f"{newton.maxIterations} iterations")
+            detail = solver.GetErrorString()
+            if detail:
+                reasons.append(f"exudyn: {detail}")
+        if raised:
+            reasons.append(raised)
+        raise EngineError(f"exudyn: the solver did not converge at t = {t:.4f} s ("
+                          f"{'; '.join(reasons) or 'no reason given'}); no record is returned")
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Keep Exudyn's console messages (its solver-failure banner) out of the caller's output."""
+    before = exu.config.printToConsole
+    exu.config.printToConsole = False
+    try:
+        yield
+    finally:
+        exu.config.printToConsole = before
+
+
+def _add_bridge_cables(mbs, bridge, axial_stiffness: float, beta: float, x_shift: float = 0.0):
+    """Nodes and ANCF cable elements of the bridge deck (no supports, no alpha M damping)."""
+    ne = bridge.n_elements
+    le = bridge.span_m / ne
+    ei_ = bridge.flexural_rigidity_N_m2
+    nodes = [mbs.AddNode(ei.NodePoint2DSlope1(
+        referenceCoordinates=[i * le + x_shift, 0.0, 1.0, 0.0])) for i in range(ne + 1)]
+    elements = [mbs.AddObject(ei.ObjectANCFCable2D(
+        nodeNumbers=[nodes[i], nodes[i + 1]], length=le,
+        massPerLength=bridge.mass_per_length_kg_m, bendingStiffness=ei_,
+        axialStiffness=axial_stiffness, bendingDamping=beta * ei_,
+        axialDamping=beta * axial_stiffness)) for i in range(ne)]
+    return nodes, elements
