@@ -13,16 +13,17 @@ is integrated exactly for that interpolant (exponential quadrature):
     y_{n+1} = exp(-decay h) y_n + h * sum_j w_j f_{s_n + j},
 
 with weights w_j = int_0^1 exp(-decay h (1 - tau)) l_j(tau) dtau computed once by Gauss-Legendre
-quadrature. The recurrence is a first-order linear filter (``scipy.signal.lfilter``) or, for
-decay = 0, a cumulative sum. Its error is O(h^order) instead of O(h^2).
+quadrature. The recurrence is a first-order linear filter, evaluated in blocks by scaled
+cumulative sums (numpy only: importing scipy.signal costs more than the whole estimate), or, for
+decay = 0, a plain cumulative sum. Its error is O(h^order) instead of O(h^2).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
-from scipy import signal
 
 __all__ = ["integrate", "DEFAULT_ORDER"]
 
@@ -92,6 +93,24 @@ def integrate(f, dt: float, initial: float = 0.0, decay: float = 0.0,
     if decay == 0.0:
         y[1:] = initial + np.cumsum(g)
     else:
-        p = np.exp(-decay * dt)
-        y[1:], _ = signal.lfilter([1.0], [1.0, -p], g, zi=[p * initial])
+        y[1:] = _first_order_filter(g, math.exp(-decay * dt), decay * dt, initial)
     return y
+
+
+def _first_order_filter(g: np.ndarray, p: float, log_step: float, y0: float) -> np.ndarray:
+    """y_n = p y_{n-1} + g_n (n = 0..N-1) with y_{-1} = y0, vectorized in blocks.
+
+    Within a block y_{b+i} = p^(i+1) y_{b-1} + p^i sum_{k<=i} p^-k g_{b+k}; the block length keeps
+    p^-k below e^40 so the scaled sums neither overflow nor lose precision to the scaling.
+    """
+    out = np.empty(g.size)
+    block = int(max(1, min(4096, 40.0 / max(log_step, 1e-300))))
+    prev = y0
+    for start in range(0, g.size, block):          # a few blocks per record, not a loop per sample
+        gb = g[start:start + block]
+        i = np.arange(gb.size)
+        scale = np.exp(-log_step * i)               # p^i
+        yb = scale * (p * prev + np.cumsum(gb / scale))
+        out[start:start + gb.size] = yb
+        prev = yb[-1]
+    return out

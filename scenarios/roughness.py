@@ -17,7 +17,6 @@ import dataclasses
 from typing import Any
 
 import numpy as np
-from scipy import interpolate, signal
 
 __all__ = ["Roughness", "ISO_CLASSES", "ISO_GD_N0", "iso_class_limits"]
 
@@ -175,6 +174,7 @@ class Roughness:
             raise ValueError(f"x needs at least 4 samples; got {x.size}")
         if np.any(np.diff(x) <= 0):
             raise ValueError("x must be strictly increasing")
+        from scipy import interpolate          # lazy: scipy's import dominates a CLI's start-up
         spline = interpolate.CubicSpline(x, h, bc_type="not-a-knot", extrapolate=False)
         spec = {"kind": "samples", "x": x.tolist(), "h": h.tolist()}
         return cls("samples", spec, _spline=spline)
@@ -260,6 +260,7 @@ def _harmonics_on_grid(n: np.ndarray, coef: np.ndarray, x0: float, dx: float, co
     With n_i = n_0 + i dn uniform, the sum is a chirp z-transform in k, O((N + K) log(N + K))
     instead of O(N K). Evaluated in blocks of x so that the chirp phase stays accurate.
     """
+    from scipy import signal                   # lazy: scipy's import dominates a CLI's start-up
     n0, dn, _ = _uniform_grid(n)
     out = np.empty(count)
     block = 4096
