@@ -8,24 +8,50 @@ Model (DESIGN.md, "Physics conventions" and "Facts about the engines")
   Rayleigh damping C = alpha M + beta K fitted to ``damping_ratio`` in the first two bending modes
   *of this model* (measured with ``ComputeODE2Eigenvalues``): beta K as the cable's
   ``bendingDamping = beta EI`` and ``axialDamping = beta EA``, alpha M as an ``ObjectGenericODE2``
-  whose damping matrix is alpha times the cable mass matrix that Exudyn itself assembles.
+  whose damping matrix is alpha times the cable mass matrix that Exudyn itself assembles. The
+  cables use Exudyn's reduced-order Gauss rules (``useReducedOrderIntegration``: order 3 for the
+  bending work, still exact for the cubic elements' linear curvature, order 5 for the axial
+  work), 5 % cheaper and the same frequencies.
 * Road: the rigid approach and departure slabs are ANCF cables whose nodes are fixed, so the wheel
   slides from slab to deck to slab on one ``ObjectJointSliding2D``.
 * Vehicle: a massless wheel (``NodePoint2D`` + ``MassPoint2D`` of zero mass) held on the road by the
   sliding joint (``useClassicalFormulation=False``; the classical one applies the load one step
   ahead) and driven at constant speed by a ``CoordinateConstraint`` whose offset is v t; the sprung
-  mass (``Node1D`` + ``Mass1D``) sits on a ``CoordinateSpringDamper`` whose
-  ``springForceUserFunction`` subtracts the roughness, f_s = k (u_v - y_w - R(x)) + c (du_v/dt -
-  dy_w/dt - v R'(x)). Because the wheel slides on the deformed deck, dy_w/dt contains the
-  convective term v du_b/dx exactly (the default physics). The weight -m g acts on the wheel, so
-  the body coordinate is u_v measured from static equilibrium and the force that the wheel passes
-  to the road is the paper's F = -m g + f_s.
-* Time integration: generalized-alpha (index 3, spectral radius 0.6) at a fixed step (the sensor
-  step unless the scenario sets ``solver_step_s``), sparse LU, Newton with modified Jacobians and
-  an absolute residual tolerance a safe factor above the model's round-off floor (the cable's
-  axial forces, EA times the rounding of nodal x coordinates; Exudyn's frame is centred on
-  midspan to halve it). A relative tolerance would not do: the residual's scale, the wheel load,
-  changes from step to step on a rough road.
+  mass (``Node1D`` + ``Mass1D``) sits on a ``CoordinateSpringDamperExt`` whose ``offset`` and
+  ``velocityOffset`` carry the roughness, f_s = k (u_v - y_w - R(x)) + c (du_v/dt - dy_w/dt -
+  v R'(x)). A ``PreStepUserFunction`` sets the three offsets once per step, at the step's end
+  time t_(n+1), where generalized-alpha satisfies the equations of motion: the same record (to
+  Newton's tolerance) as a ``springForceUserFunction`` and an ``offsetUserFunction``, without a
+  Python call in every Newton iteration. Because the wheel slides on the deformed deck, dy_w/dt
+  contains the convective term v du_b/dx exactly (the default physics). The weight -m g acts on
+  the wheel, so the body coordinate is u_v measured from static equilibrium and the force that
+  the wheel passes to the road is the paper's F = -m g + f_s.
+* Time integration: generalized-alpha (index 3, spectral radius 0.6) at a fixed step h (the
+  sensor step unless the scenario sets ``solver_step_s``), sparse LU, Newton with modified
+  Jacobians and an absolute residual tolerance a safe factor (``_FLOOR_SAFETY`` = 3) above the
+  model's round-off floor: the cable's axial forces, EA / le times the rounding eps |X| of the
+  nodal x coordinates, i.e. eps EA / le ||X||_2 over the deck's nodes (6e-4 N on the paper's
+  bridge, where the residual measured in time stepping levels off at 5e-4 to 1e-3 N; Exudyn's
+  frame is centred on midspan to halve |X|). A relative tolerance would not do: the residual's
+  scale, the wheel load, changes from step to step on a rough road. The tolerance matters to the
+  estimator: on class A, 1.2e-3 to 2.4e-3 N leave err2 where a fresh Jacobian in every step puts
+  it (0.005 percentage points from the reference's), 3e-3 N moves it by 0.03 points. (Newton's
+  increment as the criterion, Exudyn's ``residualMode = 1``, is no alternative: with modified
+  Newton a stale Jacobian that misses the deck yields a tiny increment, and a wheel entering a
+  bridge at rest was "converged" without ever loading it.)
+* Richardson extrapolation: every pass is run at h and at 2 h and each continuous channel is
+  combined as (4 y_h - y_2h) / 3, which removes generalized-alpha's O(h^2) error term (the rest
+  is O(h^3)). On the steps that the 2 h run skips, its error estimate (y_2h - y_h) / 3 is
+  interpolated by a cubic spline. Why it is needed: the double-pass estimator double-integrates
+  u_v'' and takes a mass difference scaled by 1 / (lambda - 1) = 10, so it amplifies slow
+  acceleration errors about a hundredfold. Measured on the paper's case (h = 1 ms): without
+  extrapolation u_v'' is 2.1e-4 (relative RMS) off the reference engine, yet err2 comes out
+  4.00 % instead of 0.93 % (classes A, C, E alike); the error is the scheme's O(h^2) global
+  error (4.0, 1.35, 0.99 % at h = 1, 0.5, 0.25 ms; the reference engine's own Newmark, not
+  extrapolated, gives 4.4 % at 1 ms), mostly below 5 Hz, and the error of the first 0.1 s alone
+  (the start-up transient: the damper sees v R'(x0) from t = 0) moves err2 by 2.3 points.
+  Extrapolated, u_v'' is 1.8e-5 off and err2 within 0.007 percentage points of the reference
+  (A, C, E); running at h and 2 h costs 1.5 runs, where h and h / 2 would cost 3.
 * Kinks: the wheel's massless vertical coordinate is algebraic; where its path has a kink
   (leaving the deck while the deck's end rotates, and in general entering it) its velocity
   jumps, which index-3 generalized-alpha answers with a ringing of the acceleration that decays
@@ -41,6 +67,7 @@ import contextlib
 import math
 
 import numpy as np
+import scipy.interpolate
 import scipy.sparse
 
 import exudyn as exu
@@ -52,13 +79,10 @@ from .reference import GRAVITY
 __all__ = ["ExudynEngine"]
 
 _OVT = exu.OutputVariableType
+#: Newton's automatic residual tolerance, in units of the model's round-off floor.
+_FLOOR_SAFETY = 3.0
 #: Extra length [m] of the rigid slabs beyond the travelled path, so the wheel never leaves them.
 _SLAB_MARGIN = 1.0
-#: Newton's residual cannot fall below the round-off of the cable's axial forces (about
-#: eps |X| EA / le per axial coordinate, |X| the distance from the origin of Exudyn's frame). The
-#: automatic tolerance is this many times the static residual of the unloaded deck, which measures
-#: that round-off (the floor seen in time stepping is up to about 20 times the static value).
-_FLOOR_SAFETY = 60.0
 
 
 class _Model:
@@ -78,13 +102,18 @@ class ExudynEngine(Engine):
         EA [N] of the ANCF cable (axial modes stay far above the bending modes of interest).
     newton_tolerance_N : float, optional
         Absolute tolerance [N] of Newton's residual (the residual's scale is the wheel load m g).
-        None: a safe factor above the model's own round-off floor, about 3e-3 N (3e-7 m g) on the
-        paper's bridge; the value used is in the record's meta as ``newton_tolerance_N``.
+        None: ``_FLOOR_SAFETY`` times the model's round-off floor (see the module docstring),
+        about 1.7e-3 N on the paper's bridge; the value used is in the record's meta as
+        ``newton_tolerance_N``.
     newton_max_iterations : int
         Newton iterations allowed per step before the step counts as not converged.
     restart_at_kinks : bool
         Restart the integrator where the wheel enters and leaves the deck (see the module
         docstring); False integrates the pass in one go.
+    extrapolate : bool
+        Run at h and 2 h and Richardson-extrapolate every continuous channel (see the module
+        docstring); False returns the plain run at h (its O(h^2) error costs about 3 percentage
+        points of err2 on the paper's case at h = 1 ms).
     beam_rate_hz : float
         Rate [Hz] of the nodal-displacement truth channel kept for visualization.
     """
@@ -94,15 +123,18 @@ class ExudynEngine(Engine):
     def __init__(self, substeps: int = 1, spectral_radius: float = 0.6,
                  axial_stiffness_N: float = 7.0e10, newton_tolerance_N: float | None = None,
                  newton_max_iterations: int = 25, restart_at_kinks: bool = True,
-                 beam_rate_hz: float = 100.0):
+                 extrapolate: bool = True, beam_rate_hz: float = 100.0):
         if not (isinstance(substeps, int) and substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1; got {substeps!r}")
         if not 0.0 <= spectral_radius < 1.0:
             raise ValueError(f"spectral_radius must be in [0, 1); got {spectral_radius!r}")
         if not axial_stiffness_N > 0:
             raise ValueError(f"axial_stiffness_N must be > 0; got {axial_stiffness_N!r}")
-        if newton_tolerance_N is not None and not newton_tolerance_N > 0:
-            raise ValueError(f"newton_tolerance_N must be > 0 or None; got {newton_tolerance_N!r}")
+        if newton_tolerance_N is not None and not (
+                isinstance(newton_tolerance_N, (int, float)) and math.isfinite(newton_tolerance_N)
+                and newton_tolerance_N > 0):
+            raise ValueError(f"newton_tolerance_N must be a finite number > 0 or None; "
+                             f"got {newton_tolerance_N!r}")
         if not (isinstance(newton_max_iterations, int) and newton_max_iterations >= 1):
             raise ValueError(f"newton_max_iterations must be an integer >= 1; "
                              f"got {newton_max_iterations!r}")
@@ -114,6 +146,7 @@ class ExudynEngine(Engine):
         self.newton_tolerance_N = None if newton_tolerance_N is None else float(newton_tolerance_N)
         self.newton_max_iterations = newton_max_iterations
         self.restart_at_kinks = bool(restart_at_kinks)
+        self.extrapolate = bool(extrapolate)
         self.beam_rate_hz = float(beam_rate_hz)
         self._modal: dict = {}
 
@@ -126,7 +159,8 @@ class ExudynEngine(Engine):
                 "axial_stiffness_N": self.axial_stiffness_N,
                 "newton_tolerance_N": self.newton_tolerance_N,
                 "newton_max_iterations": self.newton_max_iterations,
-                "restart_at_kinks": self.restart_at_kinks, "beam_rate_hz": self.beam_rate_hz}
+                "restart_at_kinks": self.restart_at_kinks, "extrapolate": self.extrapolate,
+                "beam_rate_hz": self.beam_rate_hz}
 
     # ------------------------------------------------------------------ the bridge on its own
     def natural_frequencies_hz(self, scenario, count: int = 2) -> np.ndarray:
@@ -167,13 +201,11 @@ class ExudynEngine(Engine):
             solver.InitializeSolver(mbs, settings)
             solver.ComputeMassMatrix(mbs)
             mass = np.array(solver.GetSystemMassMatrix())
-            solver.ComputeODE2RHS(mbs)        # at rest: pure round-off of the internal forces
-            floor = float(np.linalg.norm(solver.GetSystemResidual()))
             solver.FinalizeSolver(mbs, settings)
         w1, w2 = omega[0], omega[1]
         xi = bridge.damping_ratio
         mass[np.abs(mass) < 1e-14 * np.abs(mass).max()] = 0.0
-        out = {"omega": omega, "mass": mass, "residual_floor": floor,
+        out = {"omega": omega, "mass": mass,
                "rayleigh_alpha": 2 * xi * w1 * w2 / (w1 + w2), "rayleigh_beta": 2 * xi / (w1 + w2)}
         self._modal[key] = out
         return out
@@ -191,14 +223,29 @@ class ExudynEngine(Engine):
                                  f"got {sc.solver_step_s}")
         h = dt_sensor / sub
         n_steps = (t_sensor.size - 1) * sub
-        model = self._build(sc, pass_index, h, n_steps)
-        rows = self._integrate(model, h, n_steps)
+        # the run at 2 h must reach the last sample: an odd step count gets one step more
+        n_run = n_steps + (n_steps % 2 if self.extrapolate else 0)
+        model = self._build(sc, pass_index, h, n_run)
+        rows = self._integrate(model, h, n_run)
+        runs = [model]
+        if self.extrapolate:
+            coarse = self._build(sc, pass_index, 2 * h, n_run // 2)
+            # the error is smooth between the kinks of the wheel's path (onto and off the
+            # deck): label the rows by the side they count on (a row at a kink: the side the
+            # wheel came from, as in _integrate)
+            x_run = (-sc.approach_length_m
+                     + sc.passes[pass_index].speed_m_s * h * np.arange(n_run + 1))
+            tol = 1e-9 * max(1.0, sc.bridge.span_m)
+            segment = sum((x_run > x_kink + tol).astype(int) for x_kink in (0.0, sc.bridge.span_m))
+            rows = _richardson(rows, self._integrate(coarse, 2 * h, n_run // 2), segment)
+            runs.append(coarse)
+        rows = {name: arr[:n_steps + 1] for name, arr in rows.items()}
         s = slice(0, None, sub)
         ps = sc.passes[pass_index]
         v = ps.speed_m_s
         t = np.arange(n_steps + 1) * h
         x = -sc.approach_length_m + v * t
-        R = model.R
+        R = model.R[:n_steps + 1]
         wy = rows["wheel_y"]
         on = (x >= 0.0) & (x <= sc.bridge.span_m)
         bridge_disp = np.where(on, wy, 0.0)
@@ -212,15 +259,19 @@ class ExudynEngine(Engine):
             "beam_x": model.node_x, "beam_t": t[::beam_every],
             "beam_disp": rows["nodes"][::beam_every],
         }
+        integrator = f"generalized-alpha index 3, spectral radius {self.spectral_radius}"
+        if self.extrapolate:
+            integrator += (f", Richardson-extrapolated from steps h and 2h (h = {h:.3g} s; "
+                           f"cubic-spline error estimate between the 2h steps)")
         meta = {"engine": self.name, "versions": self.versions(), "settings": self.settings(),
-                "solver_step_s": h,
-                "integrator": f"generalized-alpha index 3, spectral radius {self.spectral_radius}",
+                "solver_step_s": h, "extrapolated": self.extrapolate,
+                "integrator": integrator,
                 "n_elements": sc.bridge.n_elements,
                 "rayleigh_alpha": model.alpha, "rayleigh_beta": model.beta,
                 "newton_tolerance_N": model.newton_tolerance,
                 "restarts_at_s": [float(n * h) for n in model.restarts],
-                "newton_iterations": model.newton_iterations,
-                "jacobian_evaluations": model.jacobians,
+                "newton_iterations": sum(r.newton_iterations for r in runs),
+                "jacobian_evaluations": sum(r.jacobians for r in runs),
                 "physics": {"convective_term": sc.physics.convective_term,
                             "interaction": sc.physics.interaction, "contact": sc.physics.contact},
                 "lift_off_fraction": 0.0}
@@ -239,7 +290,7 @@ class ExudynEngine(Engine):
         x0 = -sc.approach_length_m
         x_end = span + sc.departure_length_m
 
-        shift = -0.5 * span          # Exudyn's X = x - L/2 halves the round-off floor (see above)
+        shift = -0.5 * span          # Exudyn's X = x - L/2 halves the round-off (see above)
         sc_ = exu.SystemContainer()
         mbs = sc_.AddSystem()
         ground = mbs.AddNode(ei.NodePointGround())
@@ -287,10 +338,8 @@ class ExudynEngine(Engine):
         m_wheel = mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=wheel))
         m_wheel_x = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=wheel, coordinate=0))
         m_wheel_y = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=wheel, coordinate=1))
-        mbs.AddObject(ei.CoordinateConstraint(
-            markerNumbers=[m_ground, m_wheel_x],
-            offsetUserFunction=lambda mbs_, t, item, offset: v * t,
-            offsetUserFunction_t=lambda mbs_, t, item, offset: v))
+        drive = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[m_ground, m_wheel_x],
+                                                      offset=0.0))      # v t, set every step
         cable_markers = [mbs.AddMarker(ei.MarkerBodyCable2DCoordinates(bodyNumber=e))
                          for e in cables]
         lengths = [mbs.GetObjectParameter(e, "length") for e in cables]
@@ -306,25 +355,27 @@ class ExudynEngine(Engine):
         t_grid = np.arange(n_steps + 1) * h
         R = sc.roughness.height(x0 + v * t_grid)
         Rp = sc.roughness.slope(x0 + v * t_grid)
-        rough = sc.roughness
         body = mbs.AddNode(ei.Node1D(referenceCoordinates=[0.0], initialCoordinates=[float(R[0])],
                                      initialVelocities=[0.0]))
         mbs.AddObject(ei.ObjectMass1D(nodeNumber=body, mass=m))
         m_body = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=body, coordinate=0))
-        inv_h = 1.0 / h
-
-        def suspension(mbs_, t, item, displacement, velocity, stiffness, damping, offset):
-            i = int(round(t * inv_h))
-            if 0 <= i <= n_steps and abs(i * h - t) <= 1e-9 * h:
-                r, rp = R[i], Rp[i]
-            else:                                     # off the step grid: evaluate the profile
-                xx = np.array([x0 + v * t])
-                r, rp = float(rough.height(xx)[0]), float(rough.slope(xx)[0])
-            return stiffness * (displacement - r) + damping * (velocity - v * rp)
-
-        spring = mbs.AddObject(ei.CoordinateSpringDamper(
+        vRp = v * Rp
+        # f_s = k (u_v - y_w - offset) + c (du_v/dt - dy_w/dt - velocityOffset)
+        spring = mbs.AddObject(ei.CoordinateSpringDamperExt(
             markerNumbers=[m_wheel_y, m_body], stiffness=k, damping=c,
-            springForceUserFunction=suspension))
+            offset=float(R[0]), velocityOffset=float(vRp[0])))
+        inv_h = 1.0 / h
+        set_parameter = mbs.SetObjectParameter
+
+        def prestep(mbs_, t):
+            # t is the end of the step, where generalized-alpha satisfies the equations of motion
+            i = min(max(int(round(t * inv_h)), 0), n_steps)
+            set_parameter(drive, "offset", v * t)
+            set_parameter(spring, "offset", R[i])
+            set_parameter(spring, "velocityOffset", vRp[i])
+            return True
+
+        mbs.SetPreStepUserFunction(prestep)
 
         # sensors, stored in memory at every step
         def sensor(item, **kw):
@@ -356,8 +407,12 @@ class ExudynEngine(Engine):
         model.R = R
         model.mass = m
         model.alpha, model.beta = alpha, beta
+        # round-off floor of the residual: the cable's axial forces EA/le times the rounding
+        # eps |X| of the nodal x coordinates, summed over the nodes (the module docstring)
+        floor = np.finfo(float).eps * self.axial_stiffness_N / le * math.hypot(
+            *(i * le + shift for i in range(len(nodes))))
         model.newton_tolerance = (self.newton_tolerance_N if self.newton_tolerance_N is not None
-                                  else _FLOOR_SAFETY * modal["residual_floor"])
+                                  else _FLOOR_SAFETY * floor)
         model.wheel_y_index = mbs.GetNodeODE2Index(wheel) + 1
         model.first_bridge_node_index = mbs.GetNodeODE2Index(nodes[0])
         model.speed = v
@@ -481,6 +536,43 @@ class ExudynEngine(Engine):
                           f"{'; '.join(reasons) or 'no reason given'}); no record is returned")
 
 
+def _richardson(fine: dict, coarse: dict, segment=None) -> dict:
+    """Richardson-extrapolate the channels of a run at step h with those of a run at 2 h.
+
+    ``fine`` has n + 1 rows per channel (n even), ``coarse`` n / 2 + 1 at the even rows. Each
+    channel becomes (4 y_h - y_2h) / 3 = y_h - e with e = (y_2h - y_h) / 3, the estimated O(h^2)
+    error of the run at h. On the odd rows e is a cubic spline through its values at the even
+    rows of the same ``segment`` (an integer label per fine row: the error is smooth between the
+    kinks of the wheel's path, not across them; None: one segment).
+    """
+    out = {}
+    for name, y in fine.items():
+        y2 = coarse[name]
+        if y.shape[0] != 2 * y2.shape[0] - 1:
+            raise EngineError(f"exudyn: Richardson extrapolation needs 2 n + 1 fine and n + 1 "
+                              f"coarse rows; got {y.shape[0]} and {y2.shape[0]} of {name}")
+        rows = np.arange(y.shape[0])
+        seg = np.zeros(rows.size, dtype=int) if segment is None else np.asarray(segment)
+        err = np.empty_like(y)
+        err[::2] = (y2 - y[::2]) / 3.0
+        for label in np.unique(seg):
+            mine = seg == label
+            even = rows[mine & (rows % 2 == 0)]
+            odd = rows[mine & (rows % 2 == 1)]
+            if odd.size == 0:
+                continue
+            if even.size == 0:                    # a lone odd row between two close kinks
+                even = rows[::2][np.abs(rows[::2] - odd[0]).argmin()][None]
+            if even.size == 1:
+                err[odd] = err[even[0]]
+            else:
+                kind = "not-a-knot" if even.size >= 4 else "natural"
+                spline = scipy.interpolate.CubicSpline(even, err[even], axis=0, bc_type=kind)
+                err[odd] = spline(odd)
+        out[name] = y - err
+    return out
+
+
 @contextlib.contextmanager
 def _quiet():
     """Keep Exudyn's console messages (its solver-failure banner) out of the caller's output."""
@@ -503,5 +595,5 @@ def _add_bridge_cables(mbs, bridge, axial_stiffness: float, beta: float, x_shift
         nodeNumbers=[nodes[i], nodes[i + 1]], length=le,
         massPerLength=bridge.mass_per_length_kg_m, bendingStiffness=ei_,
         axialStiffness=axial_stiffness, bendingDamping=beta * ei_,
-        axialDamping=beta * axial_stiffness)) for i in range(ne)]
+        axialDamping=beta * axial_stiffness, useReducedOrderIntegration=1)) for i in range(ne)]
     return nodes, elements

@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 import engines
+import estimator
 import scenarios
 from engines import EngineError, EngineUnavailable, TRUTH_CHANNELS
 from engines.base import sample_times
 from engines.reference import GRAVITY
+from scenarios.runs import estimate_from_records
 
 exudyn_engine = pytest.importorskip("engines.exudyn", reason="exudyn does not import")
 ExudynEngine = exudyn_engine.ExudynEngine
@@ -94,6 +96,7 @@ def test_record_has_every_channel_at_the_sensor_times():
     assert meta["solver_step_s"] == pytest.approx(1e-3)
     assert meta["vehicle_mass_kg"] == 1000.0 and meta["wall_time_s"] > 0
     assert meta["newton_tolerance_N"] > 0 and len(meta["restarts_at_s"]) == 2
+    assert meta["extrapolated"] is True and "Richardson" in meta["integrator"]
 
 
 def test_nodal_displacements_follow_the_reference():
@@ -219,6 +222,58 @@ def test_a_finer_solver_step_is_honoured():
     assert rel_rms(rec.acc, ref.acc) < TOL
     with pytest.raises(ValueError, match="solver_step_s"):
         _engine().simulate(dataclasses.replace(sc, solver_step_s=3e-4), 0)
+
+
+# ---------------------------------------------------------------------------------- estimator
+def _err2(sc, records) -> float:
+    est = estimate_from_records(sc, records)
+    true = sc.roughness.height(est.x)
+    return estimator.profile_errors(est.x, est.roughness, true, sc.bridge.span_m)["err2"]
+
+
+def test_the_estimate_from_exudyn_records_matches_the_reference_engine():
+    # issue 3: Table 4's err2 from Exudyn's records within 0.05 percentage points of the
+    # reference's. The estimator amplifies slow acceleration errors about a hundredfold; class A
+    # (the smallest roughness) is the most sensitive (a loose Newton tolerance showed there first)
+    (sc, e1, r1), (_, e2, r2) = _pair("paper-A", 0), _pair("paper-A", 1)
+    err2_ref = _err2(sc, [r1, r2])
+    assert abs(_err2(sc, [e1, e2]) - err2_ref) < 0.05e-2
+
+
+def test_richardson_extrapolation_removes_an_h_squared_error():
+    n = 40
+    k = np.arange(n + 1)
+    exact = np.sin(0.1 * k)
+    error = 1e-3 * np.cos(0.05 * k)                     # smooth leading error term at step h
+    fine = {"a": exact + error, "b": np.column_stack([exact, 2 * exact]) + error[:, None]}
+    coarse = {"a": (exact + 4 * error)[::2],
+              "b": (np.column_stack([exact, 2 * exact]) + 4 * error[:, None])[::2]}
+    out = exudyn_engine._richardson(fine, coarse)
+    np.testing.assert_allclose(out["a"][::2], exact[::2], atol=1e-15)
+    np.testing.assert_allclose(out["a"], exact, atol=1e-3 * 1e-4)   # spline between the 2h rows
+    np.testing.assert_allclose(out["b"], np.column_stack([exact, 2 * exact]), atol=1e-7)
+    # an error that starts at a kink (row 21, the first row past it) stays out of the rows before
+    kinked = np.where(k > 20, 1e-3 * (k - 20.0), 0.0)
+    segment = (k > 20).astype(int)
+    out = exudyn_engine._richardson({"a": exact + kinked}, {"a": (exact + 4 * kinked)[::2]},
+                                    segment)
+    np.testing.assert_array_equal(out["a"][:21], exact[:21])
+    np.testing.assert_allclose(out["a"], exact, atol=1e-12)
+    with pytest.raises(EngineError, match="Richardson"):
+        exudyn_engine._richardson({"a": exact}, {"a": exact[::3]})
+
+
+def test_without_extrapolation_the_plain_run_is_returned():
+    sc = dataclasses.replace(scenarios.paper("C", seed=1), approach_length_m=1.0,
+                             departure_length_m=1.0, passes=(scenarios.Pass(10.0, 0.0),))
+    plain = ExudynEngine(extrapolate=False).simulate(sc, 0)
+    rec = _engine().simulate(sc, 0)
+    ref = _reference().simulate(sc, 0)
+    assert plain.meta["extrapolated"] is False and "Richardson" not in plain.meta["integrator"]
+    # O(h^2) at h = 1 ms (2.1e-4), ten times smaller once extrapolated (2.1e-5)
+    assert rel_rms(rec.acc, ref.acc) < 0.2 * rel_rms(plain.acc, ref.acc) < 0.2 * TOL
+    assert (rel_rms(rec.truth["midspan_disp"], ref.truth["midspan_disp"])
+            < 0.3 * rel_rms(plain.truth["midspan_disp"], ref.truth["midspan_disp"]))
 
 
 # ---------------------------------------------------------------------------------- failures
