@@ -1,0 +1,64 @@
+"""``vbi study NAME``: a built-in assumption-violation study (``ablation``, ``atlas``).
+
+Each study is a sweep (see ``vbi sweep``): its rows go to ``OUT/runs.csv`` as runs finish, a
+rerun resumes, and the tables go to ``OUT/summary.json`` (and ``--json``), the PNG figures to OUT.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .sweep import add_executor_arguments, executor_from_args, print_run_report, run_report
+
+
+def add_arguments(p):
+    p.add_argument("name", nargs="?", help="the study: ablation or atlas (--list describes them)")
+    p.add_argument("--list", action="store_true", help="list the built-in studies and exit")
+    p.add_argument("--seeds", type=int, help="roughness profiles per cell (ablation: 5, atlas: 1)")
+    p.add_argument("--classes", default="ACE", help="ablation: roughness classes (default ACE)")
+    p.add_argument("--grid", type=int, default=8, help="atlas: points per heatmap axis (default 8)")
+    p.add_argument("--panels", help="atlas: comma-separated panels (default: all)")
+    p.add_argument("--seed", type=int, default=0, help="the sweep seed (default 0)")
+    p.add_argument("--out", help="output folder (default results/study-NAME)")
+    p.add_argument("--json", metavar="PATH", help="also write the study's tables as JSON here")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_executor_arguments(p)
+
+
+def run(args) -> int:
+    from scenarios import studies, sweeps
+    from scenarios.report import write_csv, write_json
+
+    if args.list or not args.name:
+        for name, st in studies.STUDIES.items():
+            print(f"  {name:<10} {st.description}")
+        return 0 if args.list else 2
+    if args.name not in studies.STUDIES:
+        raise ValueError(f"unknown study {args.name!r}; choose from {', '.join(studies.STUDIES)}")
+    st = studies.STUDIES[args.name]
+    if args.name == "ablation":
+        sweep = st.build(classes=args.classes, seeds=args.seeds or 5, seed=args.seed)
+    else:
+        panels = [p.strip() for p in args.panels.split(",")] if args.panels else None
+        sweep = st.build(seeds=args.seeds or 1, grid=args.grid, seed=args.seed, panels=panels)
+    out = Path(args.out or f"results/study-{args.name}")
+    result = sweeps.run_sweep(sweep, out, executor_from_args(args), progress=not args.quiet,
+                              retry_failed=args.retry_failed, fresh=args.fresh, max_runs=args.max_runs)
+    summary = st.summarize(result.rows)
+    st.show(summary)
+    print_run_report(result)
+    payload = {"study": args.name, "seed": sweep.seed, "runs": len(sweep), **summary,
+               "run": run_report(result)}
+    write_json(out / "summary.json", payload)
+    if args.name == "ablation":
+        write_csv(out / "ablation.csv", summary["table"])
+    else:
+        write_csv(out / "atlas.csv", [{k: v for k, v in c.items() if k != "errors"}
+                                      for p in summary["panels"].values() for c in p["cells"]])
+    if args.json:
+        write_json(args.json, payload)
+    if not args.no_figures:
+        paths = st.figures(summary, out)
+        print("wrote " + ", ".join(str(p) for p in paths))
+    print(f"wrote {result.path}, {out / 'summary.json'}")
+    return 130 if result.interrupted else 0

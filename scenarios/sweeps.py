@@ -1,0 +1,1237 @@
+"""Parameter sweeps: a base scenario plus runs, executed locally or on Dask, with durable results.
+
+A :class:`Sweep` is a base scenario (plain data, :meth:`Scenario.to_dict` format), an expanded
+tuple of runs (each a flat dict of parameters, see :data:`PARAMETERS`), a sweep seed, an engine
+and default estimator options. :func:`run_sweep` executes the runs that are not yet in the
+results file and appends one CSV row per run as runs finish:
+
+* each row holds every parameter, every metric, engine, seed, wall time, status and error;
+* a failed run (any exception, e.g. an impossible parameter) is recorded with its message and
+  the sweep goes on;
+* rerunning the same sweep into the same folder resumes: finished rows are skipped (a torn last
+  line from a crash is dropped), so every run ends up in the file exactly once;
+* each run's seed derives from the sweep seed and the run's parameters (a hash), so results
+  are identical whatever the executor and the order;
+* only plain data (dicts of str/int/float/bool) crosses to the workers, and workers return only
+  metrics: the parent never holds a record.
+
+Executors: :class:`SerialExecutor` (in-process), :class:`ProcessExecutor` (a local process pool,
+default: all cores) and :class:`DaskExecutor` (an existing ``tcp://`` scheduler or a
+``LocalCluster`` bound to 127.0.0.1).
+
+>>> from scenarios import sweeps
+>>> sw = sweeps.Sweep.from_spec({"base": "paper", "seed": 7,
+...                              "axes": {"roughness_class": ["A", "C"], "replicate": [0, 1]}})
+>>> result = sweeps.run_sweep(sw, "results/sweep-demo")          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import csv
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Sweep", "PARAMETERS", "run_sweep", "SweepResult", "execute_task", "build_scenario",
+           "estimate_pass_pair", "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor",
+           "DaskExecutor", "make_executor", "SweepProgress", "group_summary", "load_spec",
+           "EXAMPLE_TOML", "parent_rss_mb"]
+
+#: Tags: parameters that only label a run (and feed its seed), without changing the scenario.
+TAG_KEYS = ("replicate", "variant", "panel", "label")
+#: Top-level scenario fields a parameter may set directly.
+SCENARIO_TOP = ("approach_length_m", "departure_length_m", "solver_step_s")
+#: Dataclass sections of a scenario: "bridge.damping_ratio", "physics.contact", ...
+SECTIONS = ("bridge", "vehicle", "sensor", "physics")
+#: Fields of an ISO 8608 roughness spec: "roughness.gd_n0", "roughness.waviness", ...
+ROUGHNESS_FIELDS = ("n_waves", "n_lower", "n_upper", "n_ref", "waviness", "gd_n0")
+#: Estimator options: "estimator.initial_state", ... (also the sweep's [estimator] table).
+ESTIMATOR_OPTIONS = {
+    "integration_order": None,      # None: the estimator's default
+    "initial_state": "known",       # "known": the true u, du/dt at the record's start; "zero"
+    "record_start": "approach",     # "approach": x0 = -approach length; "bridge": wheel at x = 0
+}
+
+#: Derived parameters and what they do (applied after the direct ones, in this order).
+PARAMETERS = {
+    "roughness_class": "ISO 8608 class A-H (Gd(n0) at the class's geometric mean)",
+    "roughness_seed": "phase seed of the ISO 8608 profile (default: the run's derived seed)",
+    "mass_ratio": "m_v / (m-bar L): scales m_v, k_v, c_v and the added masses together, so the "
+                  "vehicle frequency, its damping ratio and lambda stay as in the base",
+    "speed_m_s": "speed v [m/s] of every pass",
+    "speed_mismatch": "relative speed excess of the passes after the first: v_i = v_1 (1 + d); "
+                      "the estimator still assumes v_1 for both",
+    "added_mass_kg": "mass added in the second pass [kg]",
+    "added_mass_ratio": "lambda = (m_v + added mass of pass 2) / (m_v + added mass of pass 1)",
+    "engine": "engine name (overrides the sweep's engine)",
+}
+
+METRICS = ("err1", "err2", "lift_off_fraction", "lift_off_fraction_bridge", "n_samples")
+TIMING = ("wall_s", "cpu_s", "simulate_wall_s", "estimate_wall_s", "worker")
+_HEAD = ("run_id", "status", "error", "engine", "seed")
+RESERVED = _HEAD + METRICS + TIMING
+
+
+def _known_parameter(key: str) -> bool:
+    if key in TAG_KEYS or key in SCENARIO_TOP or key in PARAMETERS:
+        return True
+    section, _, field = key.partition(".")
+    if section in SECTIONS:
+        return field in _field_names(section)
+    if section == "roughness":
+        return field in ROUGHNESS_FIELDS
+    if section == "estimator":
+        return field in ESTIMATOR_OPTIONS
+    return False
+
+
+def _plain_value(key, value):
+    """A JSON/TOML-safe scalar (numpy scalars converted); lists and tables are refused."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"parameter {key!r} must be a number, a string or a boolean; got {value!r}")
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """{"bridge": {"damping_ratio": v}} -> {"bridge.damping_ratio": v} (TOML sub-tables)."""
+    out = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and not _is_range(value):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _merge(into: dict, overrides: dict) -> dict:
+    """``into`` with ``overrides`` merged in, table by table (lists and scalars replaced)."""
+    out = dict(into)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _is_range(value) -> bool:
+    return isinstance(value, dict) and len(value) == 1 and next(iter(value)) in (
+        "range", "linspace", "geomspace")
+
+
+def _axis_values(key: str, value) -> list:
+    if _is_range(value):
+        kind, args = next(iter(value.items()))
+        if not isinstance(args, (list, tuple)):
+            raise ValueError(f"axis {key!r}: {kind} takes a list of numbers; got {args!r}")
+        if kind == "range":
+            return list(range(*[int(a) for a in args]))
+        if len(args) != 3:
+            raise ValueError(f"axis {key!r}: {kind} = [start, stop, count]; got {args!r}")
+        fn = np.linspace if kind == "linspace" else np.geomspace
+        return [float(v) for v in fn(float(args[0]), float(args[1]), int(args[2]))]
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise ValueError(f"axis {key!r} has no values")
+        return list(value)
+    raise ValueError(f"axis {key!r} must be a list of values or {{range|linspace|geomspace = [...]}}; "
+                     f"got {value!r}")
+
+
+def derive_seed(sweep_seed: int, params: dict, keys=None) -> int:
+    """The run's seed: a hash of the sweep seed and the run's parameters (``keys`` of them).
+
+    By default every parameter counts except ``engine`` and the ``estimator.*`` options, so
+    runs that differ only in engine or estimator see the same roughness (paired comparisons).
+    """
+    if keys is None:
+        keys = [k for k in params if k != "engine" and not k.startswith("estimator.")]
+    chosen = {k: params[k] for k in sorted(keys) if k in params}
+    blob = json.dumps({"sweep_seed": int(sweep_seed), "params": chosen}, sort_keys=True)
+    return int(hashlib.sha256(blob.encode()).hexdigest()[:15], 16)
+
+
+def _digest(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+# ---------------------------------------------------------------------- the sweep
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A base scenario plus expanded runs. Build one with :meth:`from_spec` or directly.
+
+    Attributes
+    ----------
+    name : str
+    base : dict
+        The base scenario's plain data (``Scenario.to_dict`` / scenario-file format).
+    runs : tuple of dict
+        One flat parameter dict per run (keys: see :data:`PARAMETERS` and :func:`build_scenario`).
+    seed : int
+        The sweep seed every run seed derives from.
+    engine : str
+        Default engine (a run's ``engine`` parameter overrides it).
+    estimator : dict
+        Default estimator options (:data:`ESTIMATOR_OPTIONS`); ``estimator.*`` parameters override.
+    seed_keys : tuple of str, optional
+        The parameters each run's seed derives from (default: all but engine and estimator.*).
+    """
+
+    name: str
+    base: dict
+    runs: tuple
+    seed: int = 0
+    engine: str = "reference"
+    estimator: dict = dataclasses.field(default_factory=dict)
+    seed_keys: tuple | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "runs", tuple(
+            {k: _plain_value(k, v) for k, v in r.items()} for r in self.runs))
+        if not self.runs:
+            raise ValueError("a sweep needs at least one run")
+        if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool):
+            raise ValueError(f"sweep seed must be an integer; got {self.seed!r}")
+        object.__setattr__(self, "seed", int(self.seed))
+        bad = sorted({k for r in self.runs for k in r if not _known_parameter(k) or
+                      (k in RESERVED and k != "engine")})
+        if bad:
+            raise ValueError(f"unknown sweep parameters {bad}; use tags {list(TAG_KEYS)}, "
+                             f"{list(PARAMETERS)}, {list(SCENARIO_TOP)}, 'bridge.*', 'vehicle.*', "
+                             f"'sensor.*', 'physics.*', 'roughness.<{'|'.join(ROUGHNESS_FIELDS)}>' "
+                             f"or 'estimator.<{'|'.join(ESTIMATOR_OPTIONS)}>'")
+        unknown = set(self.estimator) - set(ESTIMATOR_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown estimator options {sorted(unknown)}; allowed: {list(ESTIMATOR_OPTIONS)}")
+        if self.seed_keys is not None:
+            object.__setattr__(self, "seed_keys", tuple(self.seed_keys))
+        from .files import from_dict
+        from_dict(self.base)                  # the base itself must be a valid scenario
+        ids = [t["run_id"] for t in self.tasks()]
+        if len(set(ids)) != len(ids):
+            raise ValueError("the sweep lists the same run twice (identical parameters)")
+
+    # ------------------------------------------------------------ construction
+    @classmethod
+    def from_spec(cls, spec: dict, base_dir=None) -> "Sweep":
+        """A sweep from plain data (a TOML file's contents, see :data:`EXAMPLE_TOML`).
+
+        Keys: ``name``, ``seed``, ``engine``, ``base`` ("paper", a scenario table, or a table
+        with ``preset = "paper"`` whose other entries override the paper's case) or
+        ``base_file`` (a scenario TOML, relative to ``base_dir``), ``axes`` (parameter -> list of
+        values or ``{range|linspace|geomspace = [...]}``; their Cartesian product), ``runs`` (an
+        explicit list of parameter tables; each is combined with every point of ``axes``),
+        ``estimator`` (default options) and ``seed_keys``.
+        """
+        from . import model
+        from .files import load
+        spec = dict(spec)
+        allowed = {"name", "seed", "engine", "base", "base_file", "axes", "runs", "estimator",
+                   "seed_keys"}
+        unknown = set(spec) - allowed
+        if unknown:
+            raise ValueError(f"unknown sweep keys {sorted(unknown)}; allowed: {sorted(allowed)}")
+        if "base" in spec and "base_file" in spec:
+            raise ValueError("give either base or base_file, not both")
+        base = spec.get("base", "paper")
+        if "base_file" in spec:
+            path = Path(spec["base_file"])
+            if base_dir is not None and not path.is_absolute():
+                path = Path(base_dir) / path
+            base = load(path).to_dict()
+        elif base == "paper":
+            base = model.paper("C", seed=1).to_dict()
+        elif isinstance(base, dict) and "preset" in base:
+            base = dict(base)
+            preset = base.pop("preset")
+            if preset != "paper":
+                raise ValueError(f"base.preset must be \"paper\"; got {preset!r}")
+            base = _merge(model.paper("C", seed=1).to_dict(), base)
+        elif not isinstance(base, dict):
+            raise ValueError(f"base must be \"paper\" or a scenario table; got {base!r}")
+        axes = _flatten(spec.get("axes", {}))
+        axis_values = {k: _axis_values(k, v) for k, v in axes.items()}
+        explicit = spec.get("runs", [{}])
+        if not isinstance(explicit, list) or not all(isinstance(r, dict) for r in explicit):
+            raise ValueError("runs must be a list of parameter tables ([[runs]] in TOML)")
+        runs = []
+        for r in explicit:
+            r = _flatten(r)
+            for point in itertools.product(*axis_values.values()):
+                runs.append({**r, **dict(zip(axis_values, point))})
+        return cls(name=str(spec.get("name", "sweep")), base=base, runs=tuple(runs),
+                   seed=spec.get("seed", 0), engine=str(spec.get("engine", "reference")),
+                   estimator=dict(spec.get("estimator", {})), seed_keys=spec.get("seed_keys"))
+
+    # ------------------------------------------------------------ views
+    def param_names(self) -> list:
+        """Every parameter some run sets (the CSV's parameter columns), in first-seen order."""
+        names = {}
+        for r in self.runs:
+            names.update(dict.fromkeys(k for k in r if k != "engine"))
+        return list(names)
+
+    def columns(self) -> list:
+        """The results file's columns."""
+        return list(_HEAD) + self.param_names() + list(METRICS) + list(TIMING)
+
+    def to_spec(self) -> dict:
+        """Plain data that :class:`Sweep` (not ``from_spec``) rebuilds; saved as sweep.json."""
+        return {"name": self.name, "seed": self.seed, "engine": self.engine,
+                "estimator": dict(self.estimator), "seed_keys": None if self.seed_keys is None
+                else list(self.seed_keys), "base": self.base, "runs": [dict(r) for r in self.runs]}
+
+    def digest(self) -> str:
+        """Hash of the sweep's definition (the name aside): guards a results folder on resume."""
+        spec = self.to_spec()
+        spec.pop("name")
+        return _digest(spec)[:16]
+
+    def tasks(self):
+        """The runs as plain-data tasks for :func:`execute_task` (a generator)."""
+        base_digest = _digest(self.base)[:16]
+        for params in self.runs:
+            engine = params.get("engine", self.engine)
+            est = dict(self.estimator)
+            est.update({k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("estimator.")})
+            ident = _digest({"seed": self.seed, "engine": engine, "base": base_digest,
+                             "params": params, "estimator": est})[:16]
+            yield {"run_id": ident, "engine": engine, "params": dict(params),
+                   "seed": derive_seed(self.seed, params, self.seed_keys),
+                   "base": self.base, "estimator": est}
+
+    def __len__(self):
+        return len(self.runs)
+
+
+def load_spec(path) -> Sweep:
+    """Read a sweep TOML file (see :data:`EXAMPLE_TOML`)."""
+    import tomllib
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    data.setdefault("name", path.stem)
+    try:
+        return Sweep.from_spec(data, base_dir=path.parent)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+EXAMPLE_TOML = """\
+# A vbi sweep: the paper's case (Tables 2-3), 8 ISO 8608 classes x 125 seeds = 1000 runs.
+name = "paper-classes-seeds"
+seed = 2024                         # every run's seed is a hash of this and its parameters
+engine = "reference"
+base = "paper"                      # or base_file = "scenario.toml", or a [base] table (a full
+                                    # scenario, or preset = "paper" plus the fields to change)
+seed_keys = ["roughness_class", "replicate"]   # default: every parameter
+
+[axes]                              # the Cartesian product of these values
+roughness_class = ["A", "B", "C", "D", "E", "F", "G", "H"]
+replicate = { range = [0, 125] }    # also { linspace = [a, b, n] }, { geomspace = [a, b, n] }
+# "bridge.damping_ratio" = [0.0, 0.02, 0.05]
+# "physics.contact" = ["bilateral", "unilateral"]
+
+# [[runs]]                          # or an explicit list; each run is combined with the axes
+# "vehicle.mass_kg" = 2000.0
+
+[estimator]                         # defaults; "estimator.*" parameters override per run
+# integration_order = 6
+# initial_state = "known"           # "zero": the estimator does not know the initial state
+# record_start = "approach"         # "bridge": the record starts as the wheel enters the bridge
+"""
+
+
+# ---------------------------------------------------------------------- one run (in a worker)
+def build_scenario(base: dict, params: dict, seed: int):
+    """The scenario of one run: ``base`` with ``params`` applied; ``seed`` seeds an ISO profile.
+
+    Direct parameters (``bridge.*``, ``vehicle.*``, ``sensor.*``, ``physics.*``, the top-level
+    fields and ``roughness.*``) are applied first, then the derived ones of :data:`PARAMETERS`.
+    An ISO 8608 profile's phases come from ``roughness_seed`` if given, else from ``seed``.
+    """
+    from .files import from_dict
+    from .model import Vehicle
+
+    data = copy.deepcopy(base)
+    rough = {}
+    for key, value in params.items():
+        section, _, field = key.partition(".")
+        if section in SECTIONS and field:
+            data.setdefault(section, {})[field] = value
+        elif section == "roughness" and field:
+            rough[field] = value
+        elif key in SCENARIO_TOP:
+            data[key] = value
+    spec = dict(data.get("roughness", {"kind": "smooth"}))
+    cls = params.get("roughness_class")
+    if cls is not None or rough:
+        if spec.get("kind") != "iso8608":
+            spec = {"kind": "iso8608", "roughness_class": "C"}
+        if cls is not None:
+            spec["roughness_class"] = cls
+            spec.pop("gd_n0", None)           # the class sets Gd(n0) unless given explicitly
+        spec.update(rough)
+    if spec.get("kind") == "iso8608":
+        spec["seed"] = int(params.get("roughness_seed", seed))
+    data["roughness"] = spec
+    if "seed" in _field_names("sensor") and "sensor.seed" not in params:
+        data.setdefault("sensor", {})["seed"] = int(seed)     # sensor noise, where modelled
+    sc = from_dict(data)
+
+    vehicle, passes = sc.vehicle, list(sc.passes)
+    if "mass_ratio" in params:
+        ratio = params["mass_ratio"]
+        if not (isinstance(ratio, (int, float)) and math.isfinite(ratio) and ratio > 0):
+            raise ValueError(f"mass_ratio must be a finite number > 0; got {ratio!r}")
+        s = ratio * sc.bridge.mass_kg / vehicle.mass_kg
+        vehicle = Vehicle(vehicle.mass_kg * s, vehicle.stiffness_N_m * s, vehicle.damping_N_s_m * s)
+        passes = [dataclasses.replace(p, added_mass_kg=p.added_mass_kg * s) for p in passes]
+    if "speed_m_s" in params:
+        passes = [dataclasses.replace(p, speed_m_s=params["speed_m_s"]) for p in passes]
+    if "speed_mismatch" in params:
+        d = params["speed_mismatch"]
+        if not (isinstance(d, (int, float)) and math.isfinite(d) and d > -1):
+            raise ValueError(f"speed_mismatch must be a finite number > -1; got {d!r}")
+        passes = passes[:1] + [dataclasses.replace(p, speed_m_s=passes[0].speed_m_s * (1 + d))
+                               for p in passes[1:]]
+    if len(passes) < 2 and ("added_mass_kg" in params or "added_mass_ratio" in params):
+        raise ValueError("added_mass_kg / added_mass_ratio need a scenario with two passes")
+    if "added_mass_kg" in params:
+        passes[1] = dataclasses.replace(passes[1], added_mass_kg=params["added_mass_kg"])
+    if "added_mass_ratio" in params:
+        lam = params["added_mass_ratio"]
+        if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 1):
+            raise ValueError(f"added_mass_ratio must be a finite number > 1; got {lam!r}")
+        m1 = vehicle.mass_kg + passes[0].added_mass_kg
+        passes[1] = dataclasses.replace(passes[1], added_mass_kg=lam * m1 - vehicle.mass_kg)
+    return dataclasses.replace(sc, vehicle=vehicle, passes=tuple(passes))
+
+
+def _field_names(section: str) -> set:
+    from . import model
+    cls = {"bridge": model.Bridge, "vehicle": model.Vehicle, "sensor": model.Sensor,
+           "physics": model.Physics}[section]
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def _read_with_sensor(sc, records) -> list:
+    """The records as the scenario's sensor reads them, where the suite models sensor errors
+    (``scenarios.sensors``); otherwise the engine's exact acceleration."""
+    try:
+        from .sensors import apply_to_record
+    except ImportError:
+        return records
+    return [apply_to_record(r, sc.sensor, i) for i, r in enumerate(records)]
+
+
+def estimate_pass_pair(sc, records, integration_order=None, initial_state="known",
+                       record_start="approach"):
+    """The paper's estimate from the first two records, with the sweep's estimator options.
+
+    ``initial_state="known"`` gives the estimator the true vehicle displacement and velocity at
+    the record's first sample (the paper's assumption), and, when the record does not start in
+    static equilibrium (``record_start="bridge"``), the true R there; ``"zero"`` lets it assume the vehicle at
+    rest in static equilibrium on a level road (the transient is ignored). ``record_start=
+    "bridge"`` starts both records at the first sample with the wheel on the bridge (x >= 0), as
+    a measurement triggered at the joint would. The estimator assumes the first pass's speed for
+    both passes (a speed mismatch is not known to it). With the defaults this is exactly
+    :func:`scenarios.runs.estimate_from_records`.
+    """
+    import estimator
+
+    if initial_state not in ("known", "zero"):
+        raise ValueError(f"estimator.initial_state must be 'known' or 'zero'; got {initial_state!r}")
+    if record_start not in ("approach", "bridge"):
+        raise ValueError(f"estimator.record_start must be 'approach' or 'bridge'; got {record_start!r}")
+    if len(records) < 2:
+        raise ValueError("the double-pass estimate needs two passes")
+    p1, p2 = sc.passes[0], sc.passes[1]
+    m1 = sc.vehicle.mass_kg + p1.added_mass_kg
+    m2 = sc.vehicle.mass_kg + p2.added_mass_kg
+    opts = {} if integration_order is None else {"integration_order": int(integration_order)}
+    est = estimator.DoublePassEstimator(m1, sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m,
+                                        m2 / m1, **opts)
+    r1, r2 = records[0], records[1]
+    if record_start == "bridge":
+        tol = 1e-9 * sc.bridge.span_m
+        starts = []
+        for r in (r1, r2):
+            on = np.flatnonzero(r.x >= -tol)
+            if on.size == 0:
+                raise ValueError("record_start='bridge': the record never reaches the bridge")
+            starts.append(int(on[0]))
+    else:
+        starts = [0, 0]
+    (i1, i2) = starts
+    n = min(r1.acc.size - i1, r2.acc.size - i2)
+    rough0 = None
+    if initial_state == "known":
+        u0 = (r1.truth["vehicle_disp"][i1], r2.truth["vehicle_disp"][i2])
+        v0 = (r1.truth["vehicle_vel"][i1], r2.truth["vehicle_vel"][i2])
+        if i1 > 0:       # off equilibrium the estimator's default R(x0) does not hold: give it
+            rough0 = float(sc.roughness.height(np.array([r1.x[i1]]))[0])
+    else:
+        u0 = v0 = (0.0, 0.0)
+    return est.estimate(r1.acc[i1:i1 + n], r2.acc[i2:i2 + n], sc.sensor.sampling_rate_hz,
+                        p1.speed_m_s, start_position_m=float(r1.x[i1]),
+                        initial_displacement_m=u0, initial_velocity_m_s=v0,
+                        initial_roughness_m=rough0)
+
+
+_ENGINES: dict = {}
+
+
+def _engine(name: str):
+    """One engine instance per worker process (its FE models stay cached between runs)."""
+    eng = _ENGINES.get(name)
+    if eng is None:
+        import engines
+        eng = engines.get(name)
+        _ENGINES[name] = eng
+    models = getattr(eng, "_models", None)
+    if isinstance(models, dict) and len(models) > 32:    # bound the cache over long sweeps
+        models.clear()
+    return eng
+
+
+def _error_text(exc: BaseException) -> str:
+    text = f"{type(exc).__name__}: {exc}".replace("\r", " ").replace("\n", " ")
+    return text if len(text) <= 500 else text[:497] + "..."
+
+
+def _blank_row(task: dict) -> dict:
+    row = {"run_id": task["run_id"], "status": "failed", "error": "", "engine": task["engine"],
+           "seed": task["seed"]}
+    row.update({k: v for k, v in task["params"].items() if k != "engine"})
+    row.update({k: math.nan for k in METRICS})
+    row.update({"wall_s": math.nan, "cpu_s": math.nan, "simulate_wall_s": math.nan,
+                "estimate_wall_s": math.nan, "worker": ""})
+    return row
+
+
+def failed_row(task: dict, exc: BaseException | str) -> dict:
+    """The row of a run that could not complete (used by the executors for lost tasks)."""
+    row = _blank_row(task)
+    row["error"] = exc if isinstance(exc, str) else _error_text(exc)
+    return row
+
+
+def execute_task(task: dict) -> dict:
+    """Run one task (plain data from :meth:`Sweep.tasks`) and return its row (plain data).
+
+    Never raises: an exception becomes ``status = "failed"`` with its message in ``error``.
+    """
+    start, cpu = time.perf_counter(), time.process_time()
+    row = _blank_row(task)
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        import estimator
+        sc = build_scenario(task["base"], task["params"], task["seed"])
+        eng = _engine(task["engine"])
+        t0 = time.perf_counter()
+        records = _read_with_sensor(sc, [eng.simulate(sc, i) for i in range(len(sc.passes))])
+        row["simulate_wall_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        est = estimate_pass_pair(sc, records, **task["estimator"])
+        row["estimate_wall_s"] = time.perf_counter() - t0
+        true = sc.roughness.height(est.x)
+        errs = estimator.profile_errors(est.x, est.roughness, true, sc.bridge.span_m)
+        row["err1"] = errs["err1"]
+        row["err2"] = errs["err2"]
+        row["n_samples"] = errs["n_samples"]
+        row["lift_off_fraction"] = float(np.mean([r.meta.get("lift_off_fraction", 0.0) for r in records]))
+        on_bridge = [np.asarray(r.truth["lift_off"])[estimator.on_bridge(r.x, sc.bridge.span_m)]
+                     for r in records]
+        row["lift_off_fraction_bridge"] = float(np.mean([lo.mean() if lo.size else 0.0 for lo in on_bridge]))
+        if not (math.isfinite(row["err1"]) and (math.isfinite(row["err2"]) or not np.any(true))):
+            raise FloatingPointError("the estimate is not finite")
+        row["status"] = "ok"
+    except Exception as exc:                 # recorded, never raised: the sweep goes on
+        row["status"] = "failed"
+        row["error"] = _error_text(exc)
+        for k in METRICS:
+            row[k] = math.nan
+    row["wall_s"] = time.perf_counter() - start
+    row["cpu_s"] = time.process_time() - cpu
+    return row
+
+
+# ---------------------------------------------------------------------- durable results
+class ResultStore:
+    """The results CSV: one row per run, appended as runs finish; read back to resume.
+
+    Parameters
+    ----------
+    path : path-like
+    columns : list of str
+        The header; an existing file with another header is refused.
+    """
+
+    def __init__(self, path, columns):
+        self.path = Path(path)
+        self.columns = list(columns)
+        self._fh = None
+        self._writer = None
+        self._last_sync = 0.0
+
+    def load(self) -> list[dict]:
+        """The complete rows in the file (str values), after dropping a torn last line, rows of
+        the wrong width and repeated run ids (the first is kept). Repairs the file in place."""
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return []
+        raw = self.path.read_bytes()
+        torn = not raw.endswith(b"\n")
+        if torn:                                # a crash mid-write: drop the partial line
+            raw = raw[:raw.rfind(b"\n") + 1]
+        reader = csv.reader(io.StringIO(raw.decode("utf-8"), newline=""))
+        header = next(reader, None)
+        if header is None:
+            self.path.write_bytes(b"")
+            return []
+        if header != self.columns:
+            raise ValueError(f"{self.path} has other columns than this sweep's; choose another "
+                             f"output folder or pass --fresh")
+        rows, seen, dirty = [], set(), torn
+        for cells in reader:
+            if len(cells) != len(header) or not cells[0] or cells[0] in seen:
+                dirty = True
+                continue
+            seen.add(cells[0])
+            rows.append(dict(zip(header, cells)))
+        if dirty:
+            self._rewrite(rows)
+        return rows
+
+    def _rewrite(self, rows) -> None:
+        from .files import atomic_write
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(self.columns)
+        for r in rows:
+            writer.writerow([r.get(c, "") for c in self.columns])
+        atomic_write(self.path, buf.getvalue())
+
+    def drop(self, run_ids) -> None:
+        """Remove the rows of ``run_ids`` (e.g. failed runs to retry)."""
+        run_ids = set(run_ids)
+        rows = [r for r in self.load() if r["run_id"] not in run_ids]
+        self._rewrite(rows)
+
+    def append(self, row: dict) -> None:
+        """Append one row and flush it (fsync at most every 2 s and on close)."""
+        if self._fh is None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "a", newline="", encoding="utf-8")
+            self._writer = csv.writer(self._fh, lineterminator="\n")
+            if new:
+                self._writer.writerow(self.columns)
+        self._writer.writerow([_cell(row.get(c, "")) for c in self.columns])
+        self._fh.flush()
+        now = time.monotonic()
+        if now - self._last_sync > 2.0:
+            os.fsync(self._fh.fileno())
+            self._last_sync = now
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = self._writer = None
+
+
+def _cell(value):
+    if isinstance(value, float):
+        return repr(value)                    # round-trips exactly; nan as "nan"
+    return value
+
+
+# ---------------------------------------------------------------------- progress
+class SweepProgress:
+    """A progress bar on stderr: runs done, failures, elapsed and estimated time left.
+
+    On a terminal it redraws one line; otherwise it prints a line every 5 % or 15 s.
+    """
+
+    def __init__(self, total: int, skipped: int = 0, label: str = "sweep", stream=None,
+                 enabled: bool = True):
+        self.total, self.skipped, self.label = total, skipped, label
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.done = self.failed = 0
+        self.start = time.perf_counter()
+        self._last = 0.0
+        self._last_done = 0
+        if enabled and skipped:
+            print(f"{label}: resuming, {skipped} of {skipped + total} runs already in the results file",
+                  file=self.stream, flush=True)
+
+    def update(self, row: dict) -> None:
+        self.done += 1
+        self.failed += row.get("status") != "ok"
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        step = max(1, self.total // 20)
+        final = self.done == self.total
+        if self.tty and (now - self._last > 0.1 or final):
+            self.stream.write("\r" + self._line(now) + ("\n" if final else ""))
+            self.stream.flush()
+            self._last = now
+        elif not self.tty and (final or self.done - self._last_done >= step or now - self._last > 15):
+            print(self._line(now), file=self.stream, flush=True)
+            self._last, self._last_done = now, self.done
+
+    def _line(self, now) -> str:
+        elapsed = now - self.start
+        frac = self.done / self.total if self.total else 1.0
+        width = 24
+        bar = "#" * int(round(frac * width))
+        left = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
+        fail = f", {self.failed} failed" if self.failed else ""
+        return (f"{self.label} [{bar:<{width}}] {self.done}/{self.total}{fail}  "
+                f"{_clock(elapsed)} elapsed, ~{_clock(left)} left")
+
+    def close(self) -> None:
+        if self.enabled and self.tty and self.done < self.total:
+            self.stream.write("\n")
+
+
+def _clock(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    return f"{seconds // 60}:{seconds % 60:02d}"
+
+
+# ---------------------------------------------------------------------- executors
+_WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _environ(values: dict):
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update({k: v for k, v in values.items() if saved[k] is None})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+
+
+def _forkserver_context():
+    """A forkserver context whose server has numpy, scipy and the suite imported, with
+    single-threaded BLAS (one process per core, as Dask's nanny sets it for its workers)."""
+    import multiprocessing
+    from multiprocessing import forkserver
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["scenarios.sweeps", "engines.reference", "estimator"])
+    with _environ(_WORKER_ENV):
+        forkserver.ensure_running()
+    return ctx
+
+
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which stops the sweep cleanly (a worker killed
+    by it would otherwise turn its run into a failed row)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _warm_up() -> int:
+    import engines.reference  # noqa: F401
+    import estimator  # noqa: F401
+    return os.getpid()
+
+
+class _Executor:
+    """Entering starts the executor, leaving stops it; nested ``with`` blocks share one start
+    (so a caller can keep a pool or cluster up across several :func:`run_sweep` calls)."""
+
+    name = "base"
+    workers = 1
+    start_s = 0.0
+    _depth = 0
+
+    def __enter__(self):
+        if self._depth == 0:
+            start = time.perf_counter()
+            self._start()
+            self.start_s = time.perf_counter() - start
+        self._depth += 1
+        return self
+
+    def __exit__(self, *exc):
+        self._depth -= 1
+        if self._depth == 0:
+            self._stop()
+        return False
+
+    def _start(self) -> None:
+        pass
+
+    def _stop(self) -> None:
+        pass
+
+
+class SerialExecutor(_Executor):
+    """Runs the tasks one after the other in this process (debugging, tiny sweeps)."""
+
+    name = "serial"
+
+    def map_unordered(self, fn, tasks):
+        for task in tasks:
+            yield fn(task)
+
+    def describe(self) -> str:
+        return "serial (this process)"
+
+
+class ProcessExecutor(_Executor):
+    """A local process pool (``concurrent.futures``, forkserver), ``workers`` processes
+    (default: every core), at most ``4 * workers`` tasks in flight."""
+
+    name = "process"
+
+    def __init__(self, workers: int | None = None):
+        if workers is not None and not (isinstance(workers, int) and workers >= 1):
+            raise ValueError(f"workers must be an integer >= 1; got {workers!r}")
+        self.workers = workers or os.cpu_count() or 1
+        self.start_s = 0.0
+        self._pool = None
+
+    def _start(self):
+        self._ctx = _forkserver_context()
+        self._pool = self._new_pool()
+
+    def _new_pool(self):
+        from concurrent.futures import ProcessPoolExecutor, wait
+        pool = ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_ignore_sigint)
+        # start every worker now (and let the forkserver finish its imports), so that the
+        # sweep's wall time measures runs, not start-up
+        wait([pool.submit(_warm_up) for _ in range(self.workers)])
+        return pool
+
+    def _stop(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def describe(self) -> str:
+        return f"process pool ({self.workers} workers)"
+
+    def map_unordered(self, fn, tasks):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        tasks = iter(tasks)
+        pending = {}
+        window = 4 * self.workers
+
+        def fill():
+            while len(pending) < window:
+                task = next(tasks, None)
+                if task is None:
+                    return
+                pending[self._pool.submit(fn, task)] = task
+
+        try:
+            fill()
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                broken = False
+                for fut in done:
+                    task = pending.pop(fut)
+                    try:
+                        row = fut.result()
+                    except BrokenProcessPool as exc:
+                        broken = True
+                        row = failed_row(task, f"worker process died ({_error_text(exc)})")
+                    except Exception as exc:
+                        row = failed_row(task, exc)
+                    yield row
+                if broken:                     # every pending future of a broken pool fails too
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                    self._pool = self._new_pool()
+                fill()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+class DaskExecutor(_Executor):
+    """Dask distributed: an existing scheduler (``address``, e.g. ``tcp://host:8786``) or a
+    ``LocalCluster`` of ``n_workers`` single-threaded worker processes bound to 127.0.0.1.
+
+    Workers of an external cluster must have this suite importable (``pip install -e .``).
+    At most ``4 * threads`` tasks are in flight.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, n_workers: int | None = None):
+        if address is None and not (isinstance(n_workers, int) and n_workers >= 1):
+            raise ValueError(f"--dask-local needs a number of workers >= 1; got {n_workers!r}")
+        self.address, self.n_workers = address, n_workers
+        self.cluster = self.client = None
+        self.start_s = 0.0
+        self._threads = n_workers or 1
+        self.scheduler_address, self.worker_addresses = address, []
+
+    def _start(self):
+        import logging
+        try:
+            import distributed
+        except ImportError as exc:           # pragma: no cover - dask is a dependency
+            raise ValueError("Dask is not installed: pip install 'dask[distributed]'") from exc
+        if self.address is None:
+            self.cluster = distributed.LocalCluster(
+                n_workers=self.n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = distributed.Client(self.cluster)
+        else:
+            try:
+                self.client = distributed.Client(self.address, timeout=30)
+            except OSError as exc:
+                raise ValueError(f"cannot reach the Dask scheduler at {self.address}: {exc}") from None
+        if self.address is None:
+            self.client.wait_for_workers(self.n_workers, timeout=120)
+        self.client.run(_warm_up)                # import numpy, scipy and the suite on every worker
+        self._threads = max(1, sum(self.client.nthreads().values()))
+        info = self.client.scheduler_info()
+        self.scheduler_address = info.get("address", self.address)
+        self.worker_addresses = sorted(info.get("workers", {}))
+
+    def _stop(self):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    @property
+    def workers(self) -> int:
+        return self._threads
+
+    def describe(self) -> str:
+        where = self.address or "LocalCluster on 127.0.0.1"
+        return f"dask ({where}, {self.workers} single-threaded workers)"
+
+    def map_unordered(self, fn, tasks):
+        from distributed import as_completed
+
+        tasks = iter(tasks)
+        pending = {}
+        window = 4 * self.workers
+        stream = as_completed()
+
+        def submit_one():
+            task = next(tasks, None)
+            if task is None:
+                return False
+            fut = self.client.submit(fn, task, pure=False)
+            pending[fut.key] = (fut, task)
+            stream.add(fut)
+            return True
+
+        try:
+            for _ in range(window):
+                if not submit_one():
+                    break
+            for fut in stream:
+                _, task = pending.pop(fut.key)
+                try:
+                    row = fut.result()
+                except Exception as exc:        # a lost worker (KilledWorker), cancellation, ...
+                    row = failed_row(task, exc)
+                fut.release()
+                yield row
+                submit_one()
+        finally:
+            for fut, _ in pending.values():
+                fut.cancel()
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None,
+                  dask_local: int | None = None):
+    """The executor the command-line options ask for (process pool by default)."""
+    if scheduler and dask_local:
+        raise ValueError("give either --scheduler or --dask-local, not both")
+    if scheduler:
+        if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+            raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
+        return DaskExecutor(address=scheduler)
+    if dask_local:
+        return DaskExecutor(n_workers=dask_local)
+    if workers == 0:
+        return SerialExecutor()
+    return ProcessExecutor(workers)
+
+
+# ---------------------------------------------------------------------- running a sweep
+@dataclasses.dataclass
+class SweepResult:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    rows : list of dict
+        Every row of the results file, typed (parameters as in the sweep, metrics as float).
+    path : Path
+        The results CSV.
+    total, ran, skipped, failed : int
+        Runs in the sweep, run now, skipped (already finished), failed (in the whole file).
+    wall_s : float
+        Wall time of this call's runs, from the first submission to the last row [s].
+    executor : str
+    executor_start_s : float
+        Time to start the executor (pool or cluster) [s], not in ``wall_s``.
+    parent_rss_mb : tuple
+        Resident memory of this (parent) process before and after the runs [MB].
+    interrupted : bool
+    """
+
+    rows: list
+    path: Path
+    total: int
+    ran: int
+    skipped: int
+    failed: int
+    wall_s: float
+    executor: str
+    executor_start_s: float
+    parent_rss_mb: tuple
+    interrupted: bool = False
+    machine: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def throughput(self) -> float:
+        """Runs per second of this call."""
+        return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def _cpu_times():
+    """(total, idle) jiffies of the whole machine from /proc/stat (None where unavailable)."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return sum(fields[:8]), fields[3] + fields[4]
+
+
+def machine_load(before, after, own_cpu_s: float, wall_s: float) -> dict:
+    """How busy the machine was during a sweep, and how much of it was not this sweep.
+
+    ``busy_cores``: average cores in use by everything; ``own_cores``: this sweep's workers
+    (their CPU time / wall); ``other_cores``: the rest (other users of the machine).
+    """
+    ncpu = os.cpu_count() or 1
+    out = {"cores": ncpu, "loadavg": None}
+    with contextlib.suppress(OSError):
+        out["loadavg"] = [float(v) for v in Path("/proc/loadavg").read_text().split()[:3]]
+    if before is None or after is None or wall_s <= 0:
+        return out
+    total, idle = after[0] - before[0], after[1] - before[1]
+    busy = (1 - idle / total) * ncpu if total > 0 else math.nan
+    own = own_cpu_s / wall_s
+    out.update({"busy_cores": busy, "own_cores": own, "other_cores": max(0.0, busy - own)})
+    return out
+
+
+def parent_rss_mb() -> float:
+    """This process's resident memory [MB] (psutil, else the peak from ``resource``)."""
+    try:
+        import psutil
+        return psutil.Process().memory_info().rss / 2**20
+    except ImportError:                       # pragma: no cover
+        import resource
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _typed_rows(sweep: Sweep, raw: list[dict]) -> list[dict]:
+    params = {t["run_id"]: t for t in sweep.tasks()}
+    out = []
+    for r in raw:
+        task = params.get(r["run_id"])
+        if task is None:                      # a row of another sweep version: keep it out
+            continue
+        row = {"run_id": r["run_id"], "status": r["status"], "error": r["error"],
+               "engine": r["engine"], "seed": task["seed"]}
+        row.update({k: v for k, v in task["params"].items() if k != "engine"})
+        for k in METRICS + TIMING[:-1]:
+            try:
+                row[k] = float(r[k]) if r[k] != "" else math.nan
+            except ValueError:
+                row[k] = math.nan
+        row["worker"] = r["worker"]
+        out.append(row)
+    return out
+
+
+def _adopt(sweep: Sweep, csv_path: Path, keep_as: Path) -> None:
+    """The folder holds another definition's results: keep that file as ``keep_as`` and carry
+    over the rows of the runs this sweep also has (same run id = same run), e.g. when a sweep
+    gains seeds or axis values."""
+    with open(csv_path, newline="", encoding="utf-8") as fh:
+        old_rows = [r for r in csv.DictReader(fh) if r.get("run_id")]
+    os.replace(csv_path, keep_as)
+    tasks = {t["run_id"]: t for t in sweep.tasks()}
+    kept = {}
+    for r in old_rows:
+        task = tasks.get(r["run_id"])
+        if task is None or r["run_id"] in kept or r.get("worker") is None:
+            continue                               # not in this sweep, repeated, or torn
+        merged = {**r, **{k: _cell(v) for k, v in task["params"].items() if k != "engine"}}
+        kept[r["run_id"]] = merged
+    ResultStore(csv_path, sweep.columns())._rewrite(list(kept.values()))
+    print(f"{sweep.name}: the folder held another sweep definition (kept as {keep_as.name}); "
+          f"{len(kept)} of its runs belong to this sweep and are reused", file=sys.stderr)
+
+
+def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
+              retry_failed: bool = False, fresh: bool = False, max_runs: int | None = None,
+              label: str | None = None) -> SweepResult:
+    """Run the unfinished runs of ``sweep`` and append their rows to ``out_dir/runs.csv``.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out_dir : path-like
+        Holds ``sweep.json`` (the definition) and ``runs.csv``. If the folder holds another
+        definition's results, that file is kept as ``runs-<digest>.csv`` and the rows of the
+        runs both definitions share (same run id) are carried over.
+    executor : SerialExecutor, ProcessExecutor or DaskExecutor, optional
+        Default: a process pool on every core. Entered and left here.
+    retry_failed : bool
+        Run the failed runs again (their old rows are removed first).
+    fresh : bool
+        Discard the folder's previous results.
+    max_runs : int, optional
+        Stop after this many new rows (the rest stay for a later resume).
+    """
+    from .report import write_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta_path, csv_path = out / "sweep.json", out / "runs.csv"
+    digest = sweep.digest()
+    old = None
+    if meta_path.exists():
+        try:
+            old = json.loads(meta_path.read_text()).get("digest")
+        except (json.JSONDecodeError, AttributeError):
+            old = None
+    if fresh:
+        csv_path.unlink(missing_ok=True)
+    elif old != digest and csv_path.exists() and csv_path.stat().st_size:
+        _adopt(sweep, csv_path, out / f"runs-{old or 'unknown'}.csv")
+    if fresh or old != digest:
+        write_json(meta_path, {"digest": digest, "columns": sweep.columns(), **sweep.to_spec()})
+
+    store = ResultStore(csv_path, sweep.columns())
+    existing = store.load()
+    if retry_failed:
+        failed_ids = {r["run_id"] for r in existing if r["status"] != "ok"}
+        if failed_ids:
+            store.drop(failed_ids)
+            existing = [r for r in existing if r["run_id"] not in failed_ids]
+    finished = {r["run_id"] for r in existing}
+    todo = [t["run_id"] for t in sweep.tasks() if t["run_id"] not in finished]
+    if max_runs is not None:
+        todo = todo[:max_runs]
+    todo_set = set(todo)
+    skipped = len(finished)
+    executor = executor or ProcessExecutor()
+    bar = SweepProgress(len(todo), skipped=len(finished), label=label or sweep.name, enabled=progress)
+    rss0 = parent_rss_mb()
+    ran, interrupted, wall, start_s, own_cpu = 0, False, 0.0, 0.0, 0.0
+    cpu_before = cpu_after = None
+    if todo:
+        with executor:
+            start_s = getattr(executor, "start_s", 0.0)
+            cpu_before = _cpu_times()
+            start = time.perf_counter()
+            try:
+                gen = executor.map_unordered(execute_task,
+                                             (t for t in sweep.tasks() if t["run_id"] in todo_set))
+                for row in gen:
+                    store.append(row)
+                    bar.update(row)
+                    ran += 1
+                    if isinstance(row.get("cpu_s"), float) and math.isfinite(row["cpu_s"]):
+                        own_cpu += row["cpu_s"]
+            except KeyboardInterrupt:
+                interrupted = True
+            finally:
+                wall = time.perf_counter() - start
+                cpu_after = _cpu_times()
+                store.close()
+                bar.close()
+    if interrupted:
+        print(f"{sweep.name}: interrupted after {ran} runs; run the same command again to resume",
+              file=sys.stderr, flush=True)
+    rows = _typed_rows(sweep, store.load())
+    return SweepResult(rows=rows, path=csv_path, total=len(sweep), ran=ran, skipped=skipped,
+                       failed=sum(r["status"] != "ok" for r in rows), wall_s=wall,
+                       executor=executor.describe() if todo else "none (all runs finished)",
+                       executor_start_s=start_s, parent_rss_mb=(rss0, parent_rss_mb()),
+                       interrupted=interrupted,
+                       machine=machine_load(cpu_before, cpu_after, own_cpu, wall) if todo else {})
+
+
+# ---------------------------------------------------------------------- summaries
+def _stats(values) -> dict:
+    v = np.asarray([x for x in values if isinstance(x, float) and math.isfinite(x)])
+    if v.size == 0:
+        return {"mean": math.nan, "median": math.nan, "min": math.nan, "max": math.nan}
+    return {"mean": float(v.mean()), "median": float(np.median(v)), "min": float(v.min()),
+            "max": float(v.max())}
+
+
+def group_summary(rows: list[dict], keys: list[str]) -> list[dict]:
+    """One row per distinct combination of ``keys``: counts and err1, err2, lift-off statistics
+    over the finished runs (err2 in % here, lift-off as a fraction)."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+    out = []
+    for key, members in groups.items():
+        ok = [m for m in members if m["status"] == "ok"]
+        e1, e2 = _stats([m["err1"] for m in ok]), _stats([m["err2"] for m in ok])
+        lo = _stats([m["lift_off_fraction_bridge"] for m in ok])
+        row = dict(zip(keys, key))
+        row.update({"runs": len(members), "failed": len(members) - len(ok),
+                    "err1_mean_m": e1["mean"], "err2_mean_pct": 100 * e2["mean"],
+                    "err2_median_pct": 100 * e2["median"], "err2_min_pct": 100 * e2["min"],
+                    "err2_max_pct": 100 * e2["max"], "lift_off_bridge_mean": lo["mean"],
+                    "lift_off_bridge_max": lo["max"],
+                    "wall_s_mean": _stats([m["wall_s"] for m in members])["mean"]})
+        out.append(row)
+    return out

@@ -1,0 +1,182 @@
+"""Sweeps and studies: executors agree, results are durable and resumable, failures are
+recorded, and the ablation is consistent with the theory (issue 6)."""
+
+import csv
+import dataclasses
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import engines
+import scenarios
+from scenarios import studies, sweeps
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _short_base(**physics) -> dict:
+    """The paper's case on a short approach and departure (0.08 s a run instead of 0.15 s)."""
+    sc = scenarios.paper("C", seed=1, approach_length_m=2.0, departure_length_m=1.0,
+                         physics=scenarios.Physics(**physics))
+    return sc.to_dict()
+
+
+def _rows_by_id(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+_DETERMINISTIC = ("run_id", "status", "error", "engine", "seed", "err1", "err2", "lift_off_fraction",
+                  "lift_off_fraction_bridge", "n_samples")
+
+
+def _comparable(rows):
+    return sorted(tuple(r[k] for k in _DETERMINISTIC) for r in rows)
+
+
+def test_dask_local_cluster_gives_exactly_the_rows_of_the_process_pool(tmp_path):
+    sweep = sweeps.Sweep.from_spec({
+        "name": "executors", "seed": 11, "base": _short_base(contact="unilateral"),
+        "axes": {"roughness_class": ["A", "F"], "replicate": [0, 1, 2]}})
+    pool = sweeps.run_sweep(sweep, tmp_path / "pool", sweeps.ProcessExecutor(2), progress=False)
+    dask_ex = sweeps.DaskExecutor(n_workers=2)
+    dask = sweeps.run_sweep(sweep, tmp_path / "dask", dask_ex, progress=False)
+    assert dask_ex.scheduler_address.startswith("tcp://127.0.0.1:")
+    assert len(dask_ex.worker_addresses) == 2
+    assert all(a.startswith("tcp://127.0.0.1:") for a in dask_ex.worker_addresses)
+    assert pool.ran == dask.ran == len(sweep) == 6 and pool.failed == dask.failed == 0
+    # the CSV text of every deterministic column is identical (floats are written with repr)
+    a, b = _rows_by_id(pool.path), _rows_by_id(dask.path)
+    assert _comparable(a) == _comparable(b)
+    # both executors really used two worker processes
+    assert len({r["worker"] for r in a}) == 2 and len({r["worker"] for r in b}) == 2
+    # class F at 10 m/s bounces: the lift-off column is exercised, not just zeros
+    assert any(float(r["lift_off_fraction"]) > 0 for r in a)
+
+
+def _sweep_file(tmp_path, n=12) -> Path:
+    path = tmp_path / "resume.toml"
+    path.write_text(
+        'name = "resume"\nseed = 5\n'
+        "[base]\npreset = \"paper\"\napproach_length_m = 2.0\ndeparture_length_m = 1.0\n"
+        "[axes]\n"
+        f'roughness_class = ["A", "C"]\nreplicate = {{ range = [0, {n // 2}] }}\n')
+    return path
+
+
+def test_interrupted_sweep_resumed_has_every_run_exactly_once(tmp_path):
+    spec = _sweep_file(tmp_path)
+    out = tmp_path / "out"
+    sweep = sweeps.load_spec(spec)
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "scenarios.cli", "sweep", str(spec), "--out", str(out),
+                             "--workers", "1", "--quiet", "--no-figures"], cwd=REPO, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    csv_path = out / "runs.csv"
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if csv_path.exists() and csv_path.read_text().count("\n") >= 1 + 3:
+                break
+            if proc.poll() is not None:
+                pytest.fail("the sweep finished before it could be interrupted")
+            time.sleep(0.05)
+        else:
+            pytest.fail("the sweep wrote no rows within 60 s")
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)     # the whole group we started: CLI, pool workers
+        proc.wait(timeout=30)
+    done_before = {r["run_id"] for r in _rows_by_id(csv_path)}
+    assert 3 <= len(done_before) < len(sweep)
+    with open(csv_path, "a") as fh:                 # a crash in the middle of writing a row
+        fh.write("deadbeef,ok,,refer")
+    result = sweeps.run_sweep(sweep, out, sweeps.SerialExecutor(), progress=False)
+    ids = [r["run_id"] for r in _rows_by_id(csv_path)]
+    assert Counter(ids) == Counter({t["run_id"]: 1 for t in sweep.tasks()})
+    assert result.ran == len(sweep) - len(done_before)
+    assert result.failed == 0 and len(result.rows) == len(sweep)
+    # a third run finds nothing left to do
+    again = sweeps.run_sweep(sweep, out, sweeps.SerialExecutor(), progress=False)
+    assert again.ran == 0 and len(_rows_by_id(csv_path)) == len(sweep)
+
+
+def test_a_failing_run_is_recorded_with_its_message_and_the_others_complete(tmp_path):
+    sweep = sweeps.Sweep.from_spec({
+        "name": "failing", "seed": 3, "base": _short_base(),
+        "runs": [{"bridge.damping_ratio": 0.02}, {"bridge.damping_ratio": 1.5},
+                 {"bridge.damping_ratio": 0.01}, {"added_mass_ratio": 0.9}]})
+    result = sweeps.run_sweep(sweep, tmp_path, sweeps.ProcessExecutor(2), progress=False)
+    rows = {(r.get("bridge.damping_ratio"), r.get("added_mass_ratio")): r for r in result.rows}
+    assert len(result.rows) == 4 and result.failed == 2
+    bad = rows[(1.5, None)]
+    assert bad["status"] == "failed"
+    assert "Bridge.damping_ratio must be in [0, 1)" in bad["error"] and "1.5" in bad["error"]
+    assert math.isnan(bad["err2"])
+    assert "added_mass_ratio must be a finite number > 1" in rows[(None, 0.9)]["error"]
+    for key in ((0.02, None), (0.01, None)):
+        assert rows[key]["status"] == "ok" and rows[key]["error"] == ""
+        assert 0 < rows[key]["err2"] < 0.05
+    # a rerun skips every finished row, failed ones too; --retry-failed runs just those again
+    assert sweeps.run_sweep(sweep, tmp_path, sweeps.SerialExecutor(), progress=False).ran == 0
+    retry = sweeps.run_sweep(sweep, tmp_path, sweeps.SerialExecutor(), progress=False, retry_failed=True)
+    assert retry.ran == 2 and retry.failed == 2 and len(_rows_by_id(result.path)) == 4
+
+
+def test_moving_force_bridge_is_proportional_to_the_mass_and_the_error_falls_to_the_floor(tmp_path):
+    """Paper eqs. 14-22: with the interaction off the bridge feels -m g only, so its response
+    (and the contact-point motion the estimator differences away) is exactly proportional to
+    the vehicle mass; eq. 28 then holds exactly and what is left is the estimator's numerics."""
+    sc = scenarios.paper("C", seed=1, physics=scenarios.Physics(interaction=False, contact="unilateral"))
+    eng = engines.get("reference")
+    r1, r2 = eng.simulate(sc, 0), eng.simulate(sc, 1)
+    lam = sc.added_mass_ratio(1)
+    for key in ("bridge_disp", "midspan_disp", "contact_force"):
+        a, b = r1.truth[key], r2.truth[key]
+        assert np.max(np.abs(b - lam * a)) <= 1e-9 * np.max(np.abs(b)), key
+
+    # the ablation's exact and moving-force variants on the paper's case, class C seed 1
+    sweep = dataclasses.replace(studies.ablation_sweep("C", seeds=1), runs=tuple(
+        {"variant": key, "roughness_class": "C", "replicate": 0, "roughness_seed": 1, **params}
+        for key, _, params, _ in studies.ABLATION_VARIANTS if key in ("exact", "moving_force")))
+    result = sweeps.run_sweep(sweep, tmp_path, sweeps.SerialExecutor(), progress=False)
+    table = {r["variant"]: r for r in studies.ablation_summary(result.rows)["table"]}
+    exact, moving = table["exact"], table["moving_force"]
+    # the sweep's estimate is scenarios.run's (no lift-off in class C at 10 m/s: unilateral =
+    # bilateral here): err2 = 0.93 %
+    reference = scenarios.run(scenarios.paper("C", seed=1))
+    assert exact["lift_off_bridge"] == 0
+    assert exact["err2_mean_pct"] == pytest.approx(100 * reference.metrics["err2"], rel=1e-9)
+    assert 0.8 < exact["err2_mean_pct"] < 1.1
+    # the moving force removes the interaction error down to the estimator's floor (0.01-0.05 %)
+    assert moving["err2_mean_pct"] < 0.06
+    assert moving["err2_mean_pct"] < exact["err2_mean_pct"] / 10
+    assert moving["delta_err2_pp"] == pytest.approx(moving["err2_mean_pct"] - exact["err2_mean_pct"])
+
+
+def test_sweep_and_study_commands_write_tables_and_figures(tmp_path, capsys):
+    from scenarios import cli
+    spec = tmp_path / "tiny.toml"
+    spec.write_text('name = "tiny"\n[base]\npreset = "paper"\napproach_length_m = 2.0\ndeparture_length_m = 1.0\n'
+                    '[axes]\n"bridge.damping_ratio" = [0.0, 0.05]\n')
+    assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "sw"), "--workers", "0", "--quiet",
+                     "--json", str(tmp_path / "sw.json")]) == 0
+    assert (tmp_path / "sw" / "sweep_err2.png").stat().st_size > 1000
+    assert (tmp_path / "sw.json").exists()
+    assert cli.main(["study", "atlas", "--panels", "damping", "--out", str(tmp_path / "atlas"),
+                     "--workers", "0", "--quiet"]) == 0
+    assert (tmp_path / "atlas" / "atlas_curves.png").stat().st_size > 1000
+    text = capsys.readouterr().out
+    assert "[damping]" in text and "err2 [%]" in text
+    # a typo in a parameter name fails before any run, with the allowed names
+    spec.write_text('[axes]\n"bridge.dampingratio" = [0.0]\n')
+    assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "bad"), "--workers", "0"]) == 2
+    assert "unknown sweep parameters ['bridge.dampingratio']" in capsys.readouterr().err
