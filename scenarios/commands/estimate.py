@@ -1,0 +1,498 @@
+"""``vbi estimate``: a bridge's roughness profile from measured passes of an instrumented vehicle.
+
+    vbi estimate PASS1 PASS2 [PASS...] --vehicle VEHICLE.toml --mass M1 M2 [...] --out DIR
+    vbi estimate --job JOB.toml --out DIR
+
+Pass, vehicle and job files are described in :mod:`scenarios.fielddata`, which reads and checks
+them (every error names the file, the column and the problem; nothing is written on an error).
+
+Estimator: ``estimator.robust`` (issue 7) when it exists and offers ``RobustEstimator`` (see
+:func:`_robust_estimator` for the interface this command calls), otherwise the paper's
+estimator (``estimator.DoublePassEstimator``, exactly two passes, combined sample by sample)
+with a zero initial state: the vehicle at rest and in static equilibrium at the first sample.
+That leaves the estimate offset by the (unknown) roughness under the wheel at the first sample;
+the slope, the PSD and the class do not depend on it.
+
+Outputs in ``--out`` (all written at the end, all or nothing):
+
+* ``profile.csv``: ``x [m]`` (from the left support, over the bridge), ``roughness [m]``,
+  ``lower [m]``, ``upper [m]`` (the estimator's uncertainty band; NaN when it has none);
+* ``profile.png``: the profile (and band) and its displacement PSD with the fitted ISO 8608
+  lines and the class limits;
+* ``summary.json``: inputs, estimator, band, the truth-free pass-to-pass consistency metrics,
+  the ISO 8608 class (:mod:`estimator.iso8608`), and what was not available;
+* ``estimate.rrd``: a Rerun recording, when ``viz.rerun`` offers ``save_estimate`` (otherwise
+  the summary says why there is none).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+#: Columns whose units the options can state.
+_UNIT_COLUMNS = ("t", "acc", "x", "speed")
+
+
+def add_arguments(p):
+    p.add_argument("passes", nargs="*", metavar="PASS",
+                   help="pass files (.csv or .mat), from the lightest to the heaviest vehicle")
+    p.add_argument("--job", metavar="JOB.toml", help="a job file naming the vehicle file and the "
+                   "passes with their masses (instead of PASS, --vehicle and --mass)")
+    p.add_argument("--vehicle", metavar="VEHICLE.toml",
+                   help="m_v, k_v, c_v and the bridge's span and start along the record")
+    p.add_argument("--mass", type=float, nargs="+", metavar="KG",
+                   help="the vehicle's total mass in each pass [kg]")
+    p.add_argument("--added-mass", type=float, nargs="+", metavar="KG",
+                   help="or the mass added to m_v in each pass [kg]")
+    p.add_argument("--speed", type=float, metavar="M_S",
+                   help="constant speed [m/s] of passes whose files have no x or speed column")
+    for col in _UNIT_COLUMNS:
+        p.add_argument(f"--{col}-unit", metavar="UNIT",
+                       help=f"unit of the {col} column where the file states none")
+    for col in _UNIT_COLUMNS:
+        p.add_argument(f"--mat-{col}", metavar="NAME", help=f".mat variable holding {col} "
+                       f"(default {col!r})")
+    p.add_argument("--resample", action="store_true",
+                   help="interpolate non-uniformly sampled passes onto a uniform grid")
+    p.add_argument("--remove-gravity", action="store_true",
+                   help="subtract the mean of an acceleration that still contains gravity")
+    p.add_argument("--band", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
+                   help="roughness wavelength band [m] (default 0.5 10)")
+    p.add_argument("--estimator", choices=("auto", "robust", "paper"), default="auto",
+                   help="auto (default): estimator.robust if available, else the paper's")
+    p.add_argument("--out", default="results/estimate", help="output folder (default results/estimate)")
+    p.add_argument("--json", metavar="PATH", help="also write the summary here")
+    p.add_argument("--no-figure", action="store_true", help="skip profile.png")
+    p.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
+
+
+@dataclasses.dataclass
+class FieldEstimate:
+    """The estimate over the bridge and what the summary says about it.
+
+    Attributes
+    ----------
+    x, roughness, lower, upper : ndarray
+        Positions from the left support [m], the estimated profile and its uncertainty band [m]
+        (NaN where the estimator gives none), over the bridge span.
+    estimator : dict
+        Name, implementation, assumptions and notes.
+    uncertainty : dict
+        Whether a band is available and what it is.
+    consistency : dict
+        Truth-free pass-to-pass metrics.
+    iso : estimator.iso8608.Iso8608Fit
+    warnings : list of str
+    """
+
+    x: object
+    roughness: object
+    lower: object
+    upper: object
+    estimator: dict
+    uncertainty: dict
+    consistency: dict
+    iso: object
+    warnings: list
+
+
+# --------------------------------------------------------------------------------------------
+# estimators
+
+def _robust_estimator():
+    """``estimator.robust.RobustEstimator`` (issue 7) if it exists, else (None, why not).
+
+    Called as ``RobustEstimator(k_v, c_v, span_m, band_m=...)`` and
+    ``.estimate(accelerations, masses_kg, speeds_m_s, sampling_rate_hz, positions_m=...)`` with
+    one entry per pass (positions from the left support); the result's ``x``,
+    ``roughness_band``, ``lower_band``, ``upper_band`` (the band-limited estimate and its
+    uncertainty band), ``roughness`` (full resolution, for the PSD), ``bridge`` and
+    ``noise_std_band`` are used.
+    """
+    try:
+        from estimator import robust
+    except ModuleNotFoundError as exc:
+        if exc.name == "estimator.robust":
+            return None, "estimator.robust is not in this version (issue 7)"
+        raise
+    cls = getattr(robust, "RobustEstimator", None)
+    if cls is None:
+        return None, "estimator.robust offers no RobustEstimator (the interface this command calls)"
+    return cls, ""
+
+
+def _on_bridge(x, span_m):
+    """``estimator.on_bridge`` with a millionth of a sample's tolerance: measured positions (or
+    ones integrated from a speed column) carry rounding at the supports."""
+    import estimator
+
+    tol = 1e-6 * (x[-1] - x[0]) / (x.size - 1)
+    return estimator.on_bridge(x + tol, span_m + 2 * tol)
+
+
+def _paper(job) -> dict:
+    """The paper's estimator on exactly two passes aligned sample by sample, zero initial state."""
+    import numpy as np
+
+    import estimator
+
+    where = job.job_source or "the command line"
+    if len(job.passes) != 2:
+        raise ValueError(f"{where}: {len(job.passes)} passes; the paper's estimator takes exactly "
+                         f"two (estimator.robust, issue 7, combines more)")
+    p1, p2 = job.passes
+    fs = p1.sampling_rate_hz
+    if abs(p2.sampling_rate_hz - fs) > 1e-3 * fs:
+        raise ValueError(f"{p2.where('t')}: sampling rate {p2.sampling_rate_hz:.6g} Hz differs from "
+                         f"{fs:.6g} Hz in {p1.source}; the paper's estimator combines the passes "
+                         f"sample by sample (pass --resample to bring them to the first pass's rate)")
+    dx = p1.dx_m
+    x0 = max(p1.x[0], p2.x[0])
+    i1, i2 = (int(np.argmin(np.abs(p.x - x0))) for p in (p1, p2))
+    n = min(p1.x.size - i1, p2.x.size - i2)
+    drift = np.abs(p1.x[i1:i1 + n] - p2.x[i2:i2 + n])
+    if drift.max() > 0.5 * dx:
+        raise ValueError(f"{p2.position_source}: the samples of {p2.source} drift from those of "
+                         f"{p1.source} by up to {drift.max():.3g} m (mean speeds "
+                         f"{p1.speed_m_s:.6g} and {p2.speed_m_s:.6g} m/s); the paper's estimator "
+                         f"combines the passes sample by sample and needs them at the same positions "
+                         f"to half a sample ({0.5 * dx:.3g} m); estimator.robust (issue 7) aligns "
+                         f"passes by position")
+    warnings = []
+    for p, i in ((p1, i1), (p2, i2)):
+        if i > 0:
+            warnings.append(f"{p.source}: the first {i} samples ({p.x[i] - p.x[0]:.3f} m) lie before "
+                            f"the other pass's start and are cut; the zero initial state assumed "
+                            f"at the new start is only approximate there")
+    offset = float(np.max(drift)) / dx
+    if offset > 0.1:
+        warnings.append(f"the passes' samples are up to {offset:.2f} samples apart in position; "
+                        f"the paper's estimator pairs them by index")
+    veh = job.vehicle
+    lam = p2.mass_kg / p1.mass_kg
+    est = estimator.DoublePassEstimator(p1.mass_kg, veh.stiffness_N_m, veh.damping_N_s_m, lam)
+    res = est.estimate(p1.acc[i1:i1 + n], p2.acc[i2:i2 + n], fs, p1.speed_m_s,
+                       start_position_m=float(p1.x[i1]))
+    x = p1.x[i1:i1 + n]
+    # eqs. 26-27: ans2 - ans1 = (lambda - 1)(c_v du_b/dt + k_v u_b) under the wheel
+    bridge_term = (res.ans2 - res.ans1) / ((lam - 1.0) * veh.stiffness_N_m)
+    on = _on_bridge(x, veh.span_m)
+    rms = (lambda a: float(np.sqrt(np.mean(a * a))) if a.size else float("nan"))
+    on_rms, off_rms = rms(bridge_term[on]), rms(bridge_term[~on])
+    consistency = {
+        "bridge_term_on_bridge_rms_m": on_rms,
+        "bridge_term_off_bridge_rms_m": off_rms,
+        "bridge_term_off_to_on_ratio": off_rms / on_rms if on_rms > 0 else float("nan"),
+        "bridge_term_definition": "(ans2 - ans1) / ((lambda - 1) k_v) = u_b + (c_v / k_v) du_b/dt "
+                                  "under the wheel (paper eqs. 26-27): the bridge's deflection as "
+                                  "the two passes see it; on the rigid approach and departure it "
+                                  "should vanish, so its RMS there against its RMS on the bridge "
+                                  "measures how consistent the passes are (noise, misalignment, "
+                                  "initial state)",
+    }
+    info = {"name": "paper", "implementation": "estimator.DoublePassEstimator",
+            "added_mass_ratio": lam, "mass_kg": p1.mass_kg, "integration_order": est.integration_order,
+            "initial_state": "zero: each pass starts at rest in static equilibrium, so the profile "
+                             "is offset by the roughness under the wheel at the first sample",
+            "samples": int(n), "start_index": [i1, i2], "profile": "full resolution (the paper's "
+            "estimate as it is)"}
+    return {"x": x, "roughness": res.roughness, "psd_roughness": res.roughness, "lower": None,
+            "upper": None, "info": info, "consistency": consistency, "warnings": warnings}
+
+
+def _robust(job, cls) -> dict:
+    import numpy as np
+
+    veh = job.vehicle
+    est = cls(veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, band_m=job.band_m)
+    res = est.estimate([p.acc for p in job.passes], [p.mass_kg for p in job.passes],
+                       [p.speed_m_s for p in job.passes], [p.sampling_rate_hz for p in job.passes],
+                       positions_m=[p.x for p in job.passes])
+    info = {"name": "robust", "implementation": f"{cls.__module__}.{cls.__qualname__}",
+            "profile": f"band-limited to {job.band_m[0]:g}-{job.band_m[1]:g} m (offset and trend "
+                       f"are unobservable without the initial state)",
+            "initial_state": "unknown (not needed)", "confidence": res.confidence,
+            "bridge": res.bridge}
+    consistency = {"noise_std_band_m": res.noise_std_band,
+                   "noise_definition": "standard deviation of one pass's band-limited wheel profile "
+                                       "about the passes' mean (pass-to-pass residuals)"}
+    return {"x": np.asarray(res.x, float), "roughness": np.asarray(res.roughness_band, float),
+            "psd_roughness": np.asarray(res.roughness, float),
+            "lower": np.asarray(res.lower_band, float), "upper": np.asarray(res.upper_band, float),
+            "info": info, "consistency": consistency, "warnings": []}
+
+
+def _pass_pairs(job, x_bridge) -> list[dict]:
+    """Agreement of each pair of passes' accelerations over the bridge, at the same positions:
+    their correlation and the shift [m] (within +-2 m) that maximizes it, which is 0 for passes
+    whose positions agree (the passes differ in mass, so their accelerations differ anyway)."""
+    import numpy as np
+
+    accs = [np.interp(x_bridge, p.x, p.acc) for p in job.passes]
+    accs = [a - a.mean() for a in accs]
+    dx = (x_bridge[-1] - x_bridge[0]) / (x_bridge.size - 1)
+    max_lag = min(x_bridge.size // 4, int(round(2.0 / dx)))
+    nfft = 1 << int(math.ceil(math.log2(2 * x_bridge.size)))
+    out = []
+    for i in range(len(accs)):
+        for j in range(i + 1, len(accs)):
+            a, b = accs[i], accs[j]
+            denom = float(np.sqrt(np.sum(a * a) * np.sum(b * b)))
+            xc = np.fft.irfft(np.conj(np.fft.rfft(a, nfft)) * np.fft.rfft(b, nfft), nfft)
+            lags = np.arange(-max_lag, max_lag + 1)
+            c = xc[lags % nfft]
+            k = int(np.argmax(c))
+            shift = float(lags[k])
+            if 0 < k < c.size - 1:                      # parabolic refinement
+                den = c[k - 1] - 2 * c[k] + c[k + 1]
+                shift += 0.5 * (c[k - 1] - c[k + 1]) / den if den != 0 else 0.0
+            out.append({"passes": [i + 1, j + 1],
+                        "acc_correlation": float(np.dot(a, b)) / denom if denom > 0 else float("nan"),
+                        "best_shift_m": float(shift * dx)})
+    return out
+
+
+def estimate(job, method: str = "auto") -> FieldEstimate:
+    """Estimate the profile from a checked :class:`scenarios.fielddata.FieldJob`.
+
+    ``method``: ``"auto"`` (the robust estimator if available, else the paper's), ``"robust"``
+    or ``"paper"``.
+    """
+    import numpy as np
+
+    from estimator import iso8608
+
+    if method not in ("auto", "robust", "paper"):
+        raise ValueError(f"estimator must be auto, robust or paper; got {method!r}")
+    notes = []
+    cls = None
+    if method != "paper":
+        cls, why = _robust_estimator()
+        if cls is None:
+            if method == "robust":
+                raise ValueError(f"--estimator robust: {why}; use --estimator paper")
+            notes.append(f"{why}: used the paper's estimator")
+    out = _robust(job, cls) if cls is not None else _paper(job)
+    out["info"]["notes"] = notes
+    x, rough = out["x"], out["roughness"]
+    on = _on_bridge(x, job.vehicle.span_m)
+    xb, rb = x[on], rough[on]
+    nan = np.full(xb.size, np.nan)
+    if out["lower"] is not None and out["upper"] is not None:
+        lower, upper = out["lower"][on], out["upper"][on]
+        uncertainty = {"available": True, "source": out["info"]["implementation"]}
+    else:
+        lower, upper = nan, nan.copy()
+        uncertainty = {"available": False,
+                       "note": f"the {out['info']['name']} estimator provides no uncertainty band; "
+                               f"lower and upper are NaN"}
+    # the ISO fit wants uniform positions (a measured x column need not be) at full resolution
+    xu = np.linspace(xb[0], xb[-1], xb.size)
+    ru = out["psd_roughness"][on]
+    if not np.allclose(xu, xb, rtol=0, atol=1e-9 * max(1.0, abs(xb[-1]))):
+        ru = np.interp(xu, xb, ru)
+    iso = iso8608.classify(xu, ru, band_m=job.band_m)
+    consistency = dict(out["consistency"])
+    consistency["pass_pairs"] = _pass_pairs(job, xb)
+    warnings = [w for p in job.passes for w in p.info.get("warnings", [])] + out["warnings"]
+    return FieldEstimate(x=xb, roughness=rb, lower=lower, upper=upper, estimator=out["info"],
+                         uncertainty=uncertainty, consistency=consistency, iso=iso,
+                         warnings=warnings)
+
+
+# --------------------------------------------------------------------------------------------
+# outputs
+
+def profile_csv_text(result: FieldEstimate) -> str:
+    """``x [m],roughness [m],lower [m],upper [m]``, floats by ``repr`` (exact round trip)."""
+    cols = [result.x, result.roughness, result.lower, result.upper]
+    rows = zip(*(c.tolist() for c in cols))
+    return "x [m],roughness [m],lower [m],upper [m]\n" + "".join(
+        ",".join(map(repr, r)) + "\n" for r in rows)
+
+
+def figure_png(result: FieldEstimate, title: str) -> bytes:
+    """The profile (with its band) and its PSD with the ISO 8608 fit and class limits, as PNG.
+
+    Built on ``matplotlib.figure.Figure`` without pyplot (pyplot alone costs about 0.4 s of
+    start-up)."""
+    import io
+
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, NullLocator
+
+    from scenarios.roughness import ISO_CLASSES, iso_class_limits
+
+    # fixed margins and title positions, plain tick labels, no minor ticks on the log y axis:
+    # tight_layout and the log axes' mathtext labels would cost about a second of text layout
+    fig = Figure(figsize=(8, 6.4))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.1, right=0.95, bottom=0.08, top=0.95, hspace=0.38)
+    ax1, ax2 = fig.subplots(2, 1, gridspec_kw={"height_ratios": [1, 1.15]})
+    ax1.plot(result.x, 1e3 * result.roughness, lw=0.8, color="tab:red", label="estimated R")
+    if np.isfinite(result.lower).any():
+        ax1.fill_between(result.x, 1e3 * result.lower, 1e3 * result.upper, color="tab:red",
+                         alpha=0.2, lw=0, label="uncertainty band")
+    ax1.set_xlabel("position on the bridge x [m]")
+    ax1.set_ylabel("R [mm]")
+    ax1.set_title(title, fontsize=10, y=1.0)
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=8, loc="upper right")
+    iso = result.iso
+    n = iso.n
+    ax2.loglog(n, iso.psd, ".", ms=4, color="0.35", label="PSD of the estimate")
+    nn = np.array([n[0], n[-1]])
+    for i, c in enumerate(ISO_CLASSES):
+        lo, hi = iso_class_limits(c)
+        ax2.loglog(nn, hi * (nn / iso.n_ref) ** -2.0, lw=0.6, color="0.75")
+        ax2.text(nn[-1], np.sqrt(max(lo, hi / 4) * hi) * (nn[-1] / iso.n_ref) ** -2.0, f" {c}",
+                 fontsize=7, color="0.5", va="center")
+    ax2.loglog(nn, iso.gd_n0_m3 * (nn / iso.n_ref) ** -2.0, color="tab:blue", lw=1.5,
+               label=f"w = 2: Gd(n0) = {iso.gd_n0_m3 * 1e6:.3g}e-6 m³ -> class {iso.roughness_class}")
+    if math.isfinite(iso.waviness):
+        ax2.loglog(nn, iso.fit_gd_n0_m3 * (nn / iso.n_ref) ** -iso.waviness, "--", color="tab:orange",
+                   lw=1.2, label=f"free fit: Gd(n0) = {iso.fit_gd_n0_m3 * 1e6:.3g}e-6 m³, "
+                                 f"w = {iso.waviness:.2f}")
+    lo_y = float(np.min(iso.psd[iso.psd > 0])) if np.any(iso.psd > 0) else 1e-12
+    ax2.set_ylim(lo_y / 10, float(np.max(iso.psd)) * 10 if np.any(iso.psd > 0) else 1.0)
+    ax2.set_xlabel("spatial frequency n [cycles/m]")
+    ax2.set_ylabel("Gd(n) [m³]")
+    ax2.set_title(f"ISO 8608 (paper Table 1 limits in grey), band {iso.band_m[0]:g}-"
+                  f"{iso.band_m[1]:g} m", fontsize=10, y=1.0)
+    ax2.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax2.xaxis.set_minor_formatter(FuncFormatter(      # label 0.2, 0.5, 2, 5 ... only
+        lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
+    ax2.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))   # no mathtext
+    ax2.yaxis.set_minor_locator(NullLocator())
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8, loc="lower left")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()
+
+
+def _rerun_writer(result: FieldEstimate, job, summary: dict):
+    """A function that writes the recording at a given path, or (None, why not).
+
+    Calls ``viz.rerun.save_estimate(path, *, x, roughness, lower, upper, passes, summary)`` with
+    ``passes`` a list of dicts (``name``, ``t``, ``x``, ``acc``, ``mass_kg``) when it exists."""
+    try:
+        from viz import rerun as vr
+    except ImportError as exc:
+        return None, f"viz.rerun does not import ({exc}): no recording written"
+    fn = getattr(vr, "save_estimate", None)
+    if fn is None:
+        return None, ("viz.rerun offers no save_estimate(...) (save_run needs a simulated run with "
+                      "its truth channels): no recording written")
+    passes = [{"name": Path(p.source).name, "t": p.t - p.t[0], "x": p.x, "acc": p.acc,
+               "mass_kg": p.mass_kg} for p in job.passes]
+    return (lambda path: fn(path, x=result.x, roughness=result.roughness, lower=result.lower,
+                            upper=result.upper, passes=passes, summary=summary)), ""
+
+
+def summary(job, result: FieldEstimate) -> dict:
+    """The JSON summary (without the outputs section)."""
+    import numpy as np
+
+    passes = []
+    for p in job.passes:
+        info = {k: v for k, v in p.info.items() if k != "warnings"}
+        info.update({"mass_kg": p.mass_kg, "samples": int(p.t.size),
+                     "sampling_rate_hz": p.sampling_rate_hz, "speed_m_s": p.speed_m_s,
+                     "x_range_m": [float(p.x[0]), float(p.x[-1])],
+                     "positions_from": p.position_source})
+        passes.append(info)
+    lo, hi = job.band_m
+    return {
+        "command": "vbi estimate",
+        "job": job.job_source,
+        "vehicle": job.vehicle.to_dict(),
+        "masses_from": job.mass_source,
+        "passes": passes,
+        "band_m": [lo, hi],
+        "band_cycles_m": [1.0 / hi, 1.0 / lo],
+        "estimator": result.estimator,
+        "uncertainty": result.uncertainty,
+        "profile": {"samples": int(result.x.size), "x_range_m": [float(result.x[0]), float(result.x[-1])],
+                    "rms_m": float(np.std(result.roughness)),
+                    "mean_m": float(result.roughness.mean())},
+        "consistency": result.consistency,
+        "iso8608": result.iso.to_dict(),
+        "warnings": result.warnings,
+    }
+
+
+def run(args) -> int:
+    import json
+
+    from scenarios import fielddata
+    from scenarios.report import _plain, format_table
+
+    units = {col: getattr(args, f"{col}_unit") for col in _UNIT_COLUMNS if getattr(args, f"{col}_unit")}
+    names = {col: getattr(args, f"mat_{col}") for col in _UNIT_COLUMNS if getattr(args, f"mat_{col}")}
+    options = fielddata.ReadOptions(units=units, mat_names=names, resample=args.resample,
+                                    remove_gravity=args.remove_gravity)
+    job = fielddata.load(args.passes, job=args.job, vehicle=args.vehicle, masses_kg=args.mass,
+                         added_masses_kg=args.added_mass, speed_m_s=args.speed, band_m=args.band,
+                         options=options)
+    band = job.band_m
+    result = estimate(job, args.estimator)
+    data = summary(job, result)
+
+    out = Path(args.out)
+    files = {out / "profile.csv": profile_csv_text(result)}
+    outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json")}
+    if not args.no_figure:
+        title = (f"Estimated roughness ({result.estimator['name']} estimator), ISO 8608 class "
+                 f"{result.iso.roughness_class}")
+        files[out / "profile.png"] = figure_png(result, title)
+        outputs["figure_png"] = str(out / "profile.png")
+    rerun_note = "skipped (--no-rerun)"
+    writer = None
+    if not args.no_rerun:
+        writer, rerun_note = _rerun_writer(result, job, data)
+    if writer is not None:
+        files[out / "estimate.rrd"] = writer
+        outputs["rerun_rrd"] = str(out / "estimate.rrd")
+    else:
+        outputs["rerun_rrd"] = None
+        outputs["rerun_note"] = rerun_note
+    data["outputs"] = outputs
+    text = json.dumps(_plain(data), indent=2) + "\n"
+    files[out / "summary.json"] = text
+    if args.json:
+        files[Path(args.json)] = text
+    fielddata.write_files(files)
+
+    iso = result.iso
+    rows = [
+        {"q": "estimator", "v": result.estimator["name"]},
+        {"q": "passes", "v": ", ".join(f"{Path(p.source).name} ({p.mass_kg:g} kg)" for p in job.passes)},
+        {"q": "band [m]", "v": f"{band[0]:g} - {band[1]:g}"},
+        {"q": "profile samples on the bridge", "v": f"{result.x.size}"},
+        {"q": "ISO 8608 class", "v": iso.roughness_class},
+        {"q": "Gd(n0) at w = 2 [1e-6 m^3]", "v": f"{iso.gd_n0_m3 * 1e6:.4g}  (95 %: "
+              f"{iso.gd_n0_interval_m3[0] * 1e6:.4g} - {iso.gd_n0_interval_m3[1] * 1e6:.4g})"},
+        {"q": "class limits [1e-6 m^3]", "v": f"{iso.class_limits_m3[0] * 1e6:g} - {iso.class_limits_m3[1] * 1e6:g}"},
+        {"q": "free fit Gd(n0) [1e-6 m^3], w", "v": f"{iso.fit_gd_n0_m3 * 1e6:.4g}, {iso.waviness:.3f}"},
+    ]
+    ratio = result.consistency.get("bridge_term_off_to_on_ratio")
+    if ratio is not None:
+        rows.append({"q": "bridge term off/on bridge (consistency)", "v": f"{ratio:.3g}"})
+    for pair in result.consistency["pass_pairs"]:
+        rows.append({"q": f"acc correlation, passes {pair['passes'][0]}-{pair['passes'][1]}",
+                     "v": f"{pair['acc_correlation']:.5f} (best at {pair['best_shift_m']:+.3f} m)"})
+    rows.append({"q": "uncertainty band", "v": "yes" if result.uncertainty["available"] else "none (NaN)"})
+    print(format_table(rows, [("q", "quantity", ""), ("v", "value", "")]))
+    for w in result.warnings:
+        print(f"warning: {w}")
+    if iso.note:
+        print(f"note: {iso.note}")
+    print("wrote " + ", ".join(str(p) for p in files))
+    if writer is None:
+        print(f"Rerun recording: {rerun_note}")
+    return 0

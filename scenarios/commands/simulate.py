@@ -1,0 +1,87 @@
+"""``vbi simulate SCENARIO.toml --out DIR``: a scenario's passes written as field-data files.
+
+Writes, all or nothing, what ``vbi estimate --job DIR/job.toml`` reads
+(:mod:`scenarios.fielddata`):
+
+* ``pass_1.csv``, ``pass_2.csv``, ... (or ``.mat`` with ``--format mat``): ``t [s]``,
+  ``x [m]`` (the wheel's position from the bridge's left support) and ``acc [m/s^2]`` (the
+  sensor's reading, gravity removed), floats written exactly;
+* ``vehicle.toml``: m_v, k_v, c_v, the span, and ``start_m = 0`` (the x column already counts
+  from the left support);
+* ``job.toml``: the vehicle file and each pass's file and total mass;
+* ``truth.csv``: the scenario's true roughness at pass 1's sample positions, to compare with.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_arguments(p):
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="a scenario file (scenarios.save)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--engine", default="reference", help="engine to simulate with (default reference)")
+    p.add_argument("--format", choices=("csv", "mat"), default="csv", help="pass file format (default csv)")
+    p.add_argument("--json", metavar="PATH", help="also write the table of passes as JSON here")
+
+
+def files_for(scenario, records, fmt: str = "csv") -> dict:
+    """The files ``vbi simulate`` writes for ``records`` (one per pass): name -> content."""
+    from scenarios import fielddata
+
+    if fmt not in ("csv", "mat"):
+        raise ValueError(f"format must be csv or mat; got {fmt!r}")
+    veh = scenario.vehicle
+    files, job_passes = {}, []
+    for k, rec in enumerate(records):
+        mass = veh.mass_kg + scenario.passes[k].added_mass_kg
+        name = f"pass_{k + 1}.{fmt}"
+        about = (f"scenario {scenario.name!r} (digest {scenario.digest()}), pass {k + 1} of "
+                 f"{len(records)}, engine {rec.meta.get('engine')}, vehicle mass {mass:g} kg, "
+                 f"speed {scenario.passes[k].speed_m_s:g} m/s")
+        if fmt == "csv":
+            files[name] = fielddata.pass_csv_text(rec.t, rec.acc, x=rec.x, comments=[
+                about, "x from the bridge's left support; acc is the sensor's reading, gravity removed"])
+        else:
+            files[name] = fielddata.pass_mat_bytes(rec.t, rec.acc, x=rec.x, description=about)
+        job_passes.append({"file": name, "mass_kg": float(mass)})
+    files["vehicle.toml"] = fielddata.vehicle_toml_text(
+        veh.mass_kg, veh.stiffness_N_m, veh.damping_N_s_m, scenario.bridge.span_m, 0.0,
+        comment=f"from scenario {scenario.name!r}; start_m = 0: the passes' x column counts from "
+                f"the left support")
+    files["job.toml"] = fielddata.job_toml_text(
+        "vehicle.toml", job_passes, comment=f"vbi estimate --job job.toml (scenario {scenario.name!r})")
+    x = records[0].x
+    files["truth.csv"] = "x [m],roughness [m]\n" + "".join(
+        f"{a!r},{b!r}\n" for a, b in zip(x.tolist(), scenario.roughness.height(x).tolist()))
+    return files
+
+
+def run(args) -> int:
+    import engines
+    import scenarios
+    from scenarios import fielddata
+    from scenarios.report import _plain, format_table
+
+    sc = scenarios.load(args.scenario)
+    eng = engines.get(args.engine)
+    records = [eng.simulate(sc, i) for i in range(len(sc.passes))]
+    out = Path(args.out)
+    files = {out / name: content for name, content in files_for(sc, records, args.format).items()}
+    rows = [{"file": str(out / f"pass_{k + 1}.{args.format}"),
+             "mass_kg": sc.vehicle.mass_kg + p.added_mass_kg, "speed_m_s": p.speed_m_s,
+             "samples": int(r.t.size), "x_start_m": float(r.x[0]), "x_end_m": float(r.x[-1]),
+             "wall_s": r.meta["wall_time_s"]} for k, (p, r) in enumerate(zip(sc.passes, records))]
+    if args.json:
+        import json
+        files[Path(args.json)] = json.dumps(_plain({"scenario": sc.name, "engine": eng.name,
+                                                    "passes": rows,
+                                                    "job": str(out / "job.toml")}), indent=2) + "\n"
+    fielddata.write_files(files)
+    print(f"Scenario {sc.name!r} on {eng.name}: passes written to {out}")
+    print(format_table(rows, [("file", "file", ""), ("mass_kg", "mass [kg]", "g"),
+                              ("speed_m_s", "speed [m/s]", "g"), ("samples", "samples", "d"),
+                              ("x_start_m", "x from [m]", ".3f"), ("x_end_m", "to [m]", ".3f"),
+                              ("wall_s", "wall [s]", ".2f")]))
+    print(f"next: vbi estimate --job {out / 'job.toml'} --out {out / 'estimate'}")
+    return 0

@@ -1,0 +1,835 @@
+"""Field data: measured passes, the vehicle file and the job file, checked before any estimate.
+
+A **pass file** is CSV or MATLAB ``.mat``:
+
+* CSV: ``#`` lines are comments; the first other line is a header naming the columns, each
+  optionally with its unit in brackets or parentheses (``t [s], x [m], acc [m/s^2]``); the
+  delimiter is a comma, semicolon or tab. Required: ``t`` (or ``time``) and ``acc`` (or
+  ``acceleration``). Optional: ``x`` (or ``position``: the wheel's position along the record)
+  or ``speed``. Other columns are ignored.
+* ``.mat`` (MATLAB v4-v7.2, read with ``scipy.io.loadmat``): vectors named ``t``, ``acc`` and
+  optionally ``x`` or ``speed``; other names and the units are given by options.
+
+Units: ``t`` in s, ms or us; ``acc`` in m/s^2, g (9.80665 m/s^2), mg, cm/s^2 or gal; ``x`` in m,
+cm, mm or km; ``speed`` in m/s or km/h. A unit in the header and one given by an option must
+agree; with neither, SI is assumed (and said in the summary).
+
+Positions: ``x`` in the record's own coordinate, or the distance travelled (the integral of
+``speed``, or a constant speed times the time) from the first sample. The **vehicle file** says
+where the bridge's left support is in that coordinate::
+
+    [vehicle]
+    mass_kg = 1000.0          # m_v, the empty vehicle [kg]
+    stiffness_N_m = 5.0e4     # k_v
+    damping_N_s_m = 5000.0    # c_v
+    [bridge]
+    span_m = 25.0
+    start_m = 20.0            # position of the left support along the record [m]
+
+A **job file** names the vehicle file and the passes with their masses (total ``mass_kg``, or
+``added_mass_kg`` on top of m_v) and optionally per-pass ``speed_m_s`` and ``bridge_start_m``;
+paths are relative to the job file::
+
+    vehicle = "vehicle.toml"
+    [[passes]]
+    file = "pass_1.csv"
+    mass_kg = 1000.0
+    [[passes]]
+    file = "pass_2.csv"
+    mass_kg = 1100.0
+
+:func:`load` reads and checks everything. Every error is a ``ValueError`` whose message names
+the file, the column (or key) and the problem: time not increasing, sampling not uniform
+(resampled only when asked), NaN or infinite samples, acceleration that still contains gravity
+(removed only when asked), a record that does not cover the bridge, passes that do not overlap,
+masses that are not increasing, a sampling rate too low for the roughness band.
+
+Writing (for ``vbi simulate``): :func:`pass_csv_text`, :func:`pass_mat_bytes`,
+:func:`vehicle_toml_text`, :func:`job_toml_text`, and :func:`write_files`, which writes a set of
+files all or nothing. Floats are written with ``repr``, so a CSV round trip is exact.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+import os
+import re
+import tempfile
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .model import GRAVITY
+
+__all__ = ["PassData", "VehicleFile", "FieldJob", "ReadOptions", "UNITS", "read_pass",
+           "pass_from_arrays", "read_vehicle", "read_job", "load", "from_arrays", "check_job", "pass_csv_text", "pass_mat_bytes",
+           "vehicle_toml_text", "job_toml_text", "write_files", "STANDARD_GRAVITY"]
+
+#: The unit "g" [m/s^2] (standard gravity, by definition).
+STANDARD_GRAVITY = 9.80665
+#: Accepted names of each column (first = canonical).
+COLUMN_NAMES = {"t": ("t", "time"), "acc": ("acc", "acceleration"), "x": ("x", "position"),
+                "speed": ("speed",)}
+#: Units per column: name -> factor to SI.
+UNITS = {
+    "t": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6},
+    "acc": {"m/s^2": 1.0, "g": STANDARD_GRAVITY, "mg": 1e-3 * STANDARD_GRAVITY, "cm/s^2": 1e-2,
+            "gal": 1e-2},
+    "x": {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "km": 1e3},
+    "speed": {"m/s": 1.0, "km/h": 1.0 / 3.6},
+}
+SI_UNITS = {"t": "s", "acc": "m/s^2", "x": "m", "speed": "m/s"}
+#: Relative tolerance on the sample spacing before a record counts as non-uniform.
+SAMPLING_TOLERANCE = 1e-3
+#: A mean acceleration within this fraction of g counts as "still contains gravity".
+GRAVITY_TOLERANCE = 0.25
+#: Fewest samples a pass may hold.
+MIN_SAMPLES = 32
+
+
+def _unit_key(unit: str) -> str:
+    u = unit.strip().replace(" ", "").replace("²", "^2").replace("**", "^")
+    u = re.sub(r"/s2$", "/s^2", u)
+    return {"m/s/s": "m/s^2", "ms^-2": "m/s^2", "kph": "km/h", "kmh": "km/h", "sec": "s"}.get(u, u)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReadOptions:
+    """How to read pass files.
+
+    Parameters
+    ----------
+    units : dict
+        Column -> unit for columns whose header states none (or, for ``.mat``, all).
+    mat_names : dict
+        Column -> variable name in ``.mat`` files (default: the column's name).
+    resample : bool
+        Interpolate non-uniformly sampled records (and records at another rate than the first
+        pass) onto a uniform grid at the first pass's rate, instead of refusing them.
+    remove_gravity : bool
+        Subtract the record's mean from an acceleration whose mean is near g, instead of
+        refusing it.
+    sampling_tolerance : float
+        Largest relative deviation of a time step from the median step.
+    """
+
+    units: dict = dataclasses.field(default_factory=dict)
+    mat_names: dict = dataclasses.field(default_factory=dict)
+    resample: bool = False
+    remove_gravity: bool = False
+    sampling_tolerance: float = SAMPLING_TOLERANCE
+
+    def __post_init__(self):
+        for col, unit in self.units.items():
+            if col not in UNITS:
+                raise ValueError(f"units: unknown column {col!r}; choose from {', '.join(UNITS)}")
+            if unit is not None and _unit_key(unit) not in UNITS[col]:
+                raise ValueError(f"--{col}-unit {unit!r} is not a unit of {col}; choose from "
+                                 f"{', '.join(UNITS[col])}")
+        if not (math.isfinite(self.sampling_tolerance) and 0 < self.sampling_tolerance < 0.5):
+            raise ValueError(f"sampling_tolerance must be in (0, 0.5); got {self.sampling_tolerance!r}")
+
+
+@dataclasses.dataclass
+class PassData:
+    """One measured pass, in SI units, after the per-file checks.
+
+    Attributes
+    ----------
+    source : str
+        The file (for messages).
+    t : ndarray
+        Sample times [s], uniform.
+    acc : ndarray
+        Vehicle acceleration [m/s^2], gravity removed.
+    position : ndarray or None
+        Wheel position along the record [m]: the ``x`` column or the integral of ``speed``
+        (from 0 at the first sample); None when neither column exists.
+    mass_kg : float
+        Total vehicle mass in this pass [kg].
+    x : ndarray or None
+        Wheel position from the bridge's left support [m] (set by :func:`load`).
+    speed_m_s : float
+        Mean speed [m/s] (set by :func:`load`).
+    labels : dict
+        Column -> its label in the file (for messages).
+    kind : str
+        ``"csv"``, ``"mat"`` or ``"memory"``.
+    lines : ndarray or None
+        File line of each sample (CSV, before any resampling).
+    info : dict
+        What was read and done: columns, units, gravity removed, resampling.
+    """
+
+    source: str
+    t: np.ndarray
+    acc: np.ndarray
+    position: np.ndarray | None = None
+    mass_kg: float = float("nan")
+    x: np.ndarray | None = None
+    speed_m_s: float = float("nan")
+    labels: dict = dataclasses.field(default_factory=dict)
+    kind: str = "memory"
+    lines: np.ndarray | None = None
+    info: dict = dataclasses.field(default_factory=dict)
+    position_source: str = ""
+
+    @property
+    def sampling_rate_hz(self) -> float:
+        return (self.t.size - 1) / (self.t[-1] - self.t[0])
+
+    @property
+    def dx_m(self) -> float:
+        """Mean distance between samples [m]."""
+        return self.speed_m_s / self.sampling_rate_hz
+
+    def where(self, column: str) -> str:
+        """``file: column 'name'`` (or ``variable`` for .mat) for messages."""
+        label = self.labels.get(column, column)
+        return f"{self.source}: {'variable' if self.kind == 'mat' else 'column'} '{label}'"
+
+    def at(self, i: int) -> str:
+        """Where sample ``i`` is in the file (a line of a CSV, an element of a .mat vector)."""
+        if self.lines is not None:
+            return f"line {int(self.lines[i])}"
+        return f"element {i + 1}" if self.kind == "mat" else f"sample {i}"
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleFile:
+    """The vehicle and bridge file: m_v, k_v, c_v [SI], the span and its start along the record."""
+
+    mass_kg: float
+    stiffness_N_m: float
+    damping_N_s_m: float
+    span_m: float
+    start_m: float
+    source: str = "vehicle"
+
+    def to_dict(self) -> dict:
+        return {"file": self.source, "mass_kg": self.mass_kg, "stiffness_N_m": self.stiffness_N_m,
+                "damping_N_s_m": self.damping_N_s_m, "span_m": self.span_m, "start_m": self.start_m}
+
+
+@dataclasses.dataclass
+class FieldJob:
+    """Checked passes (in the order given) and the vehicle, ready for an estimator."""
+
+    vehicle: VehicleFile
+    passes: list
+    band_m: tuple
+    job_source: str | None = None
+    mass_source: str = "--mass"
+
+
+# --------------------------------------------------------------------------------------------
+# reading pass files
+
+_HEADER_CELL = re.compile(r"^\s*\"?\s*([^\[\]()\"]*?)\s*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*\"?\s*$")
+
+
+def _canonical(name: str):
+    low = name.strip().lower()
+    for col, names in COLUMN_NAMES.items():
+        if low in names:
+            return col
+    return None
+
+
+def _read_csv(path: Path) -> tuple[dict, dict, dict, np.ndarray, list]:
+    """Columns (SI-less raw values), labels, header units, line numbers, ignored columns."""
+    text = path.read_text(encoding="utf-8-sig")
+    header = header_line = delim = None
+    rows, linenos = [], []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        if header is None:
+            delim = next((d for d in (",", ";", "\t") if d in s), ",")
+            header, header_line = [c for c in s.split(delim)], lineno
+            continue
+        rows.append(s)
+        linenos.append(lineno)
+    if header is None:
+        raise ValueError(f"{path}: no header line (expected e.g. 't [s],acc [m/s^2]')")
+    labels, units, index, ignored = {}, {}, {}, []
+    for j, cell in enumerate(header):
+        m = _HEADER_CELL.match(cell)
+        name = m.group(1) if m else cell.strip()
+        col = _canonical(name)
+        if col is None:
+            ignored.append(name)
+            continue
+        if col in index:
+            raise ValueError(f"{path}: line {header_line}: columns '{labels[col]}' and '{name}' "
+                             f"both give {col}; keep one")
+        index[col], labels[col] = j, name
+        if m and m.group(2):
+            units[col] = m.group(2)
+    for col in ("t", "acc"):
+        if col not in index:
+            raise ValueError(f"{path}: no '{col}' column (the header, line {header_line}, has "
+                             f"{', '.join(repr(c.strip()) for c in header)}); a pass needs "
+                             f"'t' and 'acc'")
+    data = np.empty((len(rows), len(header)))
+    for k, row in enumerate(rows):
+        cells = row.split(delim)
+        if len(cells) != len(header):
+            raise ValueError(f"{path}: line {linenos[k]}: {len(cells)} cells, but the header has "
+                             f"{len(header)} columns")
+        try:
+            data[k] = [float(c) for c in cells]
+        except ValueError:
+            for j, c in enumerate(cells):
+                try:
+                    float(c)
+                except ValueError:
+                    what = "an empty cell" if not c.strip() else f"{c.strip()!r} is not a number"
+                    col = next((k2 for k2, v in index.items() if v == j), None)
+                    label = f"column '{labels[col]}'" if col else f"column {j + 1}"
+                    raise ValueError(f"{path}: {label}: line {linenos[k]}: {what}") from None
+    columns = {col: data[:, j].copy() for col, j in index.items()}
+    return columns, labels, units, np.asarray(linenos), ignored
+
+
+def _read_mat(path: Path, names: dict) -> tuple[dict, dict, list]:
+    from scipy import io as sio
+
+    try:
+        content = sio.loadmat(path, squeeze_me=True)
+    except NotImplementedError:
+        raise ValueError(f"{path}: a MATLAB v7.3 (HDF5) file, which scipy cannot read; save it "
+                         f"with save(..., '-v7')") from None
+    except Exception as exc:           # scipy raises ValueError, TypeError, OSError... for non-mat files
+        raise ValueError(f"{path}: not a readable MATLAB .mat file ({exc})") from None
+    variables = sorted(k for k in content if not k.startswith("__"))
+    columns, labels = {}, {}
+    for col in ("t", "acc", "x", "speed"):
+        name = names.get(col) or col
+        if name not in content:
+            if col in ("t", "acc") or names.get(col):
+                option = f"--mat-{col}"
+                raise ValueError(f"{path}: no variable '{name}' for {col} (the file holds "
+                                 f"{', '.join(variables) or 'no variables'}); name it with {option}")
+            continue
+        arr = np.asarray(content[name])
+        if arr.dtype.kind not in "fiu" or arr.ndim != 1:
+            raise ValueError(f"{path}: variable '{name}': must be a real numeric vector; got "
+                             f"{arr.dtype} of shape {arr.shape}")
+        columns[col], labels[col] = arr.astype(float), name
+    ignored = [v for v in variables if v not in labels.values()]
+    return columns, labels, ignored
+
+
+def _resolve_units(p: PassData, header_units: dict, options: ReadOptions) -> dict:
+    out = {}
+    for col in labels_present(p):
+        stated = header_units.get(col)
+        given = options.units.get(col)
+        if stated is not None and given is not None and _unit_key(stated) != _unit_key(given):
+            raise ValueError(f"{p.where(col)}: the header states unit '{stated}' but "
+                             f"--{col}-unit says '{given}'")
+        unit = stated if stated is not None else given
+        if unit is None:
+            out[col] = (SI_UNITS[col], "assumed")
+            continue
+        key = _unit_key(unit)
+        if key not in UNITS[col]:
+            raise ValueError(f"{p.where(col)}: unknown unit '{unit}'; choose from "
+                             f"{', '.join(UNITS[col])}")
+        out[col] = (key, "header" if stated is not None else "option")
+    return out
+
+
+def labels_present(p: PassData) -> list:
+    return [c for c in ("t", "acc", "x", "speed") if c in p.labels]
+
+
+def _check_finite(p: PassData, col: str, values: np.ndarray) -> None:
+    bad = ~np.isfinite(values)
+    if bad.any():
+        i = int(np.argmax(bad))
+        more = f" ({int(bad.sum())} such samples)" if bad.sum() > 1 else ""
+        raise ValueError(f"{p.where(col)}: {p.at(i)}: the sample is {float(values[i])}{more}; every "
+                         f"sample must be finite (fill or cut the gap first)")
+
+
+def _check_time(p: PassData, t: np.ndarray, options: ReadOptions) -> bool:
+    """Raise unless ``t`` is increasing; return whether it needs resampling."""
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        i = int(np.argmax(dt <= 0))
+        raise ValueError(f"{p.where('t')}: time is not increasing at {p.at(i + 1)}: "
+                         f"{float(t[i + 1])!r} s after {float(t[i])!r} s")
+    step = float(np.median(dt))
+    dev = np.abs(dt - step)
+    if dev.max() > options.sampling_tolerance * step:
+        if options.resample:
+            return True
+        i = int(np.argmax(dev))
+        raise ValueError(f"{p.where('t')}: sampling is not uniform: the step at {p.at(i + 1)} is "
+                         f"{dt[i]:.6g} s against a median of {step:.6g} s (tolerance "
+                         f"{100 * options.sampling_tolerance:g} %); pass --resample to "
+                         f"interpolate onto a uniform grid")
+    return False
+
+
+def _resample(p: PassData, fs: float) -> None:
+    from scipy.interpolate import CubicSpline
+
+    t_old = p.t
+    count = int(math.floor((t_old[-1] - t_old[0]) * fs * (1 + 1e-12))) + 1
+    t_new = t_old[0] + np.arange(count) / fs
+    p.acc = CubicSpline(t_old, p.acc)(t_new)
+    if p.position is not None:
+        p.position = CubicSpline(t_old, p.position)(t_new)
+    p.info["resampled"] = {"from_samples": int(t_old.size), "to_samples": int(count),
+                           "sampling_rate_hz": fs, "method": "cubic spline"}
+    p.t, p.lines = t_new, None
+
+
+def _check_gravity(p: PassData, options: ReadOptions, unit_origin: str) -> None:
+    mean = float(np.mean(p.acc))
+    if abs(abs(mean) - GRAVITY) <= GRAVITY_TOLERANCE * GRAVITY:
+        if options.remove_gravity:
+            p.acc = p.acc - mean
+            p.info["gravity_removed_m_s2"] = mean
+            return
+        raise ValueError(f"{p.where('acc')}: the mean acceleration is {mean:.4g} m/s^2, near "
+                         f"g = {GRAVITY} m/s^2: the record still contains gravity; the estimator "
+                         f"needs it removed (pass --remove-gravity to subtract the record's mean)")
+    p.info["gravity_removed_m_s2"] = 0.0
+    if unit_origin == "assumed" and abs(abs(mean) - 1.0) <= GRAVITY_TOLERANCE:
+        p.info.setdefault("warnings", []).append(
+            f"{p.where('acc')}: mean {mean:.3g} m/s^2 with no unit stated: if the column is in g "
+            f"(with gravity), say so ('acc [g]' or --acc-unit g)")
+
+
+def read_pass(path, options: ReadOptions | None = None, *, mass_kg: float = float("nan")) -> PassData:
+    """Read one pass file (``.csv`` or ``.mat``) and run the per-file checks.
+
+    Converts to SI, checks that the time increases and is uniform (or resamples it when
+    ``options.resample``), that every sample is finite, that the acceleration does not still
+    contain gravity (or removes it when ``options.remove_gravity``), and that positions (``x``)
+    increase and speeds are positive.
+    """
+    options = options or ReadOptions()
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such pass file")
+    suffix = path.suffix.lower()
+    if suffix == ".mat":
+        columns, labels, ignored = _read_mat(path, options.mat_names)
+        header_units, lines, kind = {}, None, "mat"
+    elif suffix in (".csv", ".txt", ".tsv"):
+        columns, labels, header_units, lines, ignored = _read_csv(path)
+        kind = "csv"
+    else:
+        raise ValueError(f"{path}: unknown pass file type {suffix!r}; use .csv or .mat")
+    return _checked_pass(str(path), kind, columns, labels, header_units, lines, ignored, options,
+                         mass_kg)
+
+
+def pass_from_arrays(name: str, t, acc, *, x=None, speed=None, mass_kg: float = float("nan"),
+                     options: ReadOptions | None = None) -> PassData:
+    """A pass from in-memory SI arrays (e.g. a simulated record), with the checks of
+    :func:`read_pass`; ``name`` stands for the file in messages."""
+    columns = {"t": t, "acc": acc}
+    if x is not None:
+        columns["x"] = x
+    if speed is not None:
+        columns["speed"] = speed
+    columns = {k: np.array(v, dtype=float).ravel() for k, v in columns.items()}
+    units = {k: SI_UNITS[k] for k in columns}
+    return _checked_pass(name, "memory", columns, {k: k for k in columns}, units, None, [],
+                         options or ReadOptions(), mass_kg)
+
+
+def _checked_pass(source, kind, columns, labels, header_units, lines, ignored, options,
+                  mass_kg) -> PassData:
+    p = PassData(source=source, t=columns["t"], acc=columns["acc"], mass_kg=mass_kg,
+                 labels=labels, kind=kind, lines=lines)
+    units = _resolve_units(p, header_units, options)
+    n = p.t.size
+    for col, values in columns.items():
+        if values.size != n:
+            raise ValueError(f"{p.where(col)}: {values.size} samples, but '{labels['t']}' has {n}")
+    if n < MIN_SAMPLES:
+        raise ValueError(f"{p.where('t')}: only {n} samples; a pass needs at least {MIN_SAMPLES}")
+    if "x" in columns and "speed" in columns:
+        ignored.append(labels.pop("speed"))
+        del columns["speed"]
+        del units["speed"]
+    for col, values in columns.items():
+        _check_finite(p, col, values)
+        columns[col] = values * UNITS[col][units[col][0]]
+    p.t, p.acc = columns["t"], columns["acc"]
+    needs_resampling = _check_time(p, p.t, options)
+    if "x" in columns:
+        p.position, p.position_source = columns["x"], p.where("x")
+        dxs = np.diff(p.position)
+        if (dxs <= 0).any():
+            i = int(np.argmax(dxs <= 0))
+            raise ValueError(f"{p.where('x')}: position is not increasing at {p.at(i + 1)} "
+                             f"({float(p.position[i + 1])!r} m after {float(p.position[i])!r} m): the vehicle "
+                             f"must drive forward through the record")
+    elif "speed" in columns:
+        v = columns["speed"]
+        if (v <= 0).any():
+            i = int(np.argmax(v <= 0))
+            raise ValueError(f"{p.where('speed')}: {p.at(i)}: speed {float(v[i])!r} m/s; it must be > 0 "
+                             f"(the vehicle drives forward)")
+        p.position = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(p.t))])
+        p.position_source = p.where("speed")
+    p.info.update({"file": source, "format": kind,
+                   "columns": {c: labels[c] for c in labels_present(p)},
+                   "units": {c: f"{u} ({origin})" for c, (u, origin) in units.items()},
+                   "ignored_columns": ignored, "samples_read": int(n)})
+    if needs_resampling:
+        _resample(p, 1.0 / float(np.median(np.diff(p.t))))
+    _check_gravity(p, options, units["acc"][1])
+    return p
+
+
+# --------------------------------------------------------------------------------------------
+# vehicle and job files
+
+def _toml(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such {what} file")
+    with path.open("rb") as fh:
+        try:
+            return tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+
+
+def _number(path, key, value, *, positive=False) -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (positive and value <= 0):
+        need = "a finite number > 0" if positive else "a finite number"
+        raise ValueError(f"{path}: {key} must be {need}; got {value!r}")
+    return float(value)
+
+
+def _only(path, where, section: dict, allowed) -> None:
+    unknown = sorted(set(section) - set(allowed))
+    if unknown:
+        raise ValueError(f"{path}: {where}unknown keys {unknown}; allowed: {sorted(allowed)}")
+
+
+def read_vehicle(path) -> VehicleFile:
+    """Read the vehicle file (``[vehicle]`` m_v, k_v, c_v and ``[bridge]`` span, start)."""
+    path = Path(path)
+    data = _toml(path, "vehicle")
+    _only(path, "", data, ("vehicle", "bridge"))
+    out = {}
+    for section, keys in (("vehicle", ("mass_kg", "stiffness_N_m", "damping_N_s_m")),
+                          ("bridge", ("span_m", "start_m"))):
+        sec = data.get(section)
+        if not isinstance(sec, dict):
+            raise ValueError(f"{path}: no [{section}] table (it holds {', '.join(keys)})")
+        _only(path, f"[{section}] ", sec, keys)
+        for key in keys:
+            if key not in sec:
+                raise ValueError(f"{path}: [{section}] {key} is missing")
+            out[key] = _number(path, f"[{section}] {key}", sec[key], positive=key != "start_m")
+    return VehicleFile(source=str(path), **out)
+
+
+def read_job(path) -> dict:
+    """Read a job file: ``{"vehicle": Path, "passes": [{"file": Path, "mass_kg"?, ...}]}``."""
+    path = Path(path)
+    data = _toml(path, "job")
+    _only(path, "", data, ("vehicle", "passes"))
+    base = path.parent
+    if not isinstance(data.get("vehicle"), str):
+        raise ValueError(f"{path}: vehicle must name the vehicle file (a string path)")
+    passes = data.get("passes")
+    if not isinstance(passes, list) or not passes:
+        raise ValueError(f"{path}: no [[passes]] (each with file and mass_kg or added_mass_kg)")
+    out = []
+    for i, entry in enumerate(passes, 1):
+        where = f"passes[{i}]"
+        if not isinstance(entry, dict):
+            raise ValueError(f"{path}: {where} must be a table")
+        _only(path, f"{where}: ", entry, ("file", "mass_kg", "added_mass_kg", "speed_m_s",
+                                           "bridge_start_m"))
+        if not isinstance(entry.get("file"), str):
+            raise ValueError(f"{path}: {where}.file must name the pass file (a string path)")
+        if ("mass_kg" in entry) == ("added_mass_kg" in entry):
+            raise ValueError(f"{path}: {where} needs exactly one of mass_kg and added_mass_kg")
+        item = {"file": base / entry["file"]}
+        for key in ("mass_kg", "added_mass_kg", "speed_m_s", "bridge_start_m"):
+            if key in entry:
+                item[key] = _number(path, f"{where}.{key}", entry[key],
+                                    positive=key in ("mass_kg", "speed_m_s"))
+        if item.get("added_mass_kg", 0.0) < 0:
+            raise ValueError(f"{path}: {where}.added_mass_kg must be >= 0; got {item['added_mass_kg']}")
+        out.append(item)
+    return {"vehicle": base / data["vehicle"], "passes": out}
+
+
+# --------------------------------------------------------------------------------------------
+# the whole job
+
+def _check_masses(passes, source: str) -> None:
+    masses = [p.mass_kg for p in passes]
+    for i in range(1, len(masses)):
+        if masses[i] < masses[i - 1]:
+            raise ValueError(f"{source}: the pass masses are not increasing: pass {i + 1} "
+                             f"({passes[i].source}) has {masses[i]:g} kg after pass {i} "
+                             f"({passes[i - 1].source}) with {masses[i - 1]:g} kg; order the "
+                             f"passes from the lightest to the heaviest")
+    if masses[-1] <= masses[0]:
+        raise ValueError(f"{source}: the pass masses are not increasing: every pass has "
+                         f"{masses[0]:g} kg; the double-pass method needs added mass")
+
+
+def _locate(p: PassData, start_m: float, speed_m_s, vehicle_source: str) -> None:
+    if p.position is None:
+        if speed_m_s is None:
+            raise ValueError(f"{p.source}: no 'x' or 'speed' column and no speed given: add one "
+                             f"of those columns, or give --speed (m/s) or speed_m_s in the job file")
+        p.position = speed_m_s * (p.t - p.t[0])
+        p.position_source = f"{p.where('t')} at {speed_m_s:g} m/s"
+    p.x = p.position - start_m
+    p.speed_m_s = float((p.x[-1] - p.x[0]) / (p.t[-1] - p.t[0]))
+    p.info["bridge_start_m"] = start_m
+    p.info["bridge_start_from"] = vehicle_source
+
+
+def _check_band(p: PassData, band_m) -> None:
+    from estimator.band import check_band
+    try:
+        check_band(band_m, p.dx_m)
+    except ValueError as exc:
+        raise ValueError(f"{p.where('t')}: the sampling rate {p.sampling_rate_hz:.6g} Hz at "
+                         f"{p.speed_m_s:.4g} m/s is too low for the roughness band "
+                         f"{band_m[0]:g}-{band_m[1]:g} m: {exc}") from None
+
+
+def _check_overlap(passes) -> None:
+    lo = max(p.x[0] for p in passes)
+    hi = min(p.x[-1] for p in passes)
+    if hi <= lo:
+        spans = "; ".join(f"{p.position_source} covers x = {p.x[0]:.3f} .. {p.x[-1]:.3f} m"
+                          for p in passes)
+        raise ValueError(f"the passes do not overlap (positions from the bridge's left support): "
+                         f"{spans}")
+
+
+def _check_coverage(p: PassData, vehicle: VehicleFile) -> None:
+    tol = 0.5 * p.dx_m
+    if p.x[0] > tol or p.x[-1] < vehicle.span_m - tol:
+        start = p.info["bridge_start_m"]
+        raise ValueError(f"{p.position_source}: the record covers x = {p.x[0]:.3f} .. "
+                         f"{p.x[-1]:.3f} m from the bridge's left support, which does not cover "
+                         f"the bridge (0 .. {vehicle.span_m:g} m); the left support is at "
+                         f"{start:g} m along the record ({p.info['bridge_start_from']})")
+
+
+def load(pass_files=(), *, job=None, vehicle=None, masses_kg=None, added_masses_kg=None,
+         speed_m_s=None, band_m=None, options: ReadOptions | None = None) -> FieldJob:
+    """Read and check a whole estimate's input: the passes, the vehicle file, the masses.
+
+    Give either ``job`` (a job file) or ``pass_files`` with ``vehicle`` and one of
+    ``masses_kg`` (total per pass) or ``added_masses_kg`` (on top of m_v). ``speed_m_s`` is the
+    speed of passes whose files have neither ``x`` nor ``speed``.
+
+    The checks run in this order: each file (:func:`read_pass`), the masses, the sampling rate
+    against ``band_m`` (default ``estimator.band.DEFAULT_BAND_M``), the overlap of the passes,
+    their coverage of the bridge.
+    """
+    from estimator.band import DEFAULT_BAND_M, check_band
+
+    options = options or ReadOptions()
+    band_m = check_band(DEFAULT_BAND_M if band_m is None else band_m)
+    if speed_m_s is not None:
+        _number("--speed", "the speed", speed_m_s, positive=True)
+    entries, job_source = [], None
+    if job is not None:
+        if pass_files or vehicle is not None or masses_kg or added_masses_kg:
+            raise ValueError(f"{job}: give the passes, vehicle and masses either in the job file "
+                             f"or on the command line, not both")
+        spec = read_job(job)
+        job_source, vehicle = str(job), spec["vehicle"]
+        entries = spec["passes"]
+        mass_source = f"{job}: passes[].mass_kg"
+    else:
+        if not pass_files:
+            raise ValueError("no pass files: give two or more (or --job JOB.toml)")
+        if vehicle is None:
+            raise ValueError("no vehicle file: give --vehicle VEHICLE.toml (m_v, k_v, c_v and the "
+                             "bridge's span and start)")
+        given = masses_kg if masses_kg else added_masses_kg
+        option = "--mass" if masses_kg else "--added-mass"
+        if masses_kg and added_masses_kg:
+            raise ValueError("give --mass or --added-mass, not both")
+        if not given:
+            raise ValueError("no pass masses: give --mass M1 M2 ... (the vehicle's total mass in "
+                             "each pass [kg]) or --added-mass A1 A2 ...")
+        if len(given) != len(pass_files):
+            raise ValueError(f"{option}: {len(given)} values for {len(pass_files)} pass files")
+        for path, m in zip(pass_files, given):
+            _number(option, "each mass", m, positive=option == "--mass")
+            entries.append({"file": Path(path), ("mass_kg" if masses_kg else "added_mass_kg"): m})
+        mass_source = option
+    if len(entries) < 2:
+        raise ValueError(f"{job_source or 'the command line'}: {len(entries)} pass; the double-pass "
+                         f"method needs at least two")
+    veh = read_vehicle(vehicle)
+    passes = []
+    for e in entries:
+        mass = e["mass_kg"] if "mass_kg" in e else veh.mass_kg + e["added_mass_kg"]
+        passes.append(read_pass(e["file"], options, mass_kg=mass))
+    starts = [e.get("bridge_start_m") for e in entries]
+    origins = [f"{job_source}: bridge_start_m" if s is not None else None for s in starts]
+    return check_job(passes, veh, band_m=band_m, speeds_m_s=[e.get("speed_m_s", speed_m_s)
+                                                              for e in entries],
+                     bridge_starts_m=starts, start_sources=origins, options=options,
+                     job_source=job_source, mass_source=mass_source)
+
+
+def from_arrays(passes: list[dict], vehicle: VehicleFile, *, band_m=None, speed_m_s=None,
+                options: ReadOptions | None = None) -> FieldJob:
+    """A checked job from in-memory passes: dicts with ``t``, ``acc``, ``mass_kg`` and
+    optionally ``x`` or ``speed`` (arrays, SI) and ``name``; the same checks as :func:`load`."""
+    from estimator.band import DEFAULT_BAND_M, check_band
+
+    options = options or ReadOptions()
+    made = [pass_from_arrays(d.get("name", f"pass {i + 1}"), d["t"], d["acc"], x=d.get("x"),
+                             speed=d.get("speed"), mass_kg=float(d["mass_kg"]), options=options)
+            for i, d in enumerate(passes)]
+    return check_job(made, vehicle, band_m=check_band(DEFAULT_BAND_M if band_m is None else band_m),
+                     speeds_m_s=[speed_m_s] * len(made),
+                     options=options, mass_source="mass_kg")
+
+
+def check_job(passes, vehicle: VehicleFile, *, band_m, speeds_m_s, bridge_starts_m=None,
+              start_sources=None, options: ReadOptions, job_source=None,
+              mass_source="--mass") -> FieldJob:
+    """The checks across passes, in order: the masses, positions from the bridge's left
+    support, the sampling rate against ``band_m``, the overlap, the coverage of the bridge."""
+    n = len(passes)
+    if options.resample:
+        fs = passes[0].sampling_rate_hz
+        for p in passes[1:]:
+            if abs(p.sampling_rate_hz - fs) > options.sampling_tolerance * fs:
+                _resample(p, fs)
+    _check_masses(passes, mass_source)
+    starts = bridge_starts_m or [None] * n
+    sources = start_sources or [None] * n
+    for p, start, source, speed in zip(passes, starts, sources, speeds_m_s):
+        _locate(p, vehicle.start_m if start is None else start, speed,
+                source or f"{vehicle.source}: [bridge] start_m")
+    for p in passes:
+        _check_band(p, band_m)
+    _check_overlap(passes)
+    for p in passes:
+        _check_coverage(p, vehicle)
+    return FieldJob(vehicle=vehicle, passes=passes, band_m=band_m, job_source=job_source,
+                    mass_source=mass_source)
+
+
+# --------------------------------------------------------------------------------------------
+# writing
+
+def _floats(a) -> list:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def pass_csv_text(t, acc, *, x=None, speed=None, comments=()) -> str:
+    """A pass as CSV text: ``t [s]``, then ``x [m]`` or ``speed [m/s]`` if given, ``acc [m/s^2]``.
+
+    Floats are written with ``repr`` (the shortest text that reads back to the same double).
+    """
+    cols = [("t [s]", _floats(t))]
+    if x is not None:
+        cols.append(("x [m]", _floats(x)))
+    if speed is not None:
+        cols.append(("speed [m/s]", _floats(speed)))
+    cols.append(("acc [m/s^2]", _floats(acc)))
+    n = len(cols[0][1])
+    if any(len(c) != n for _, c in cols):
+        raise ValueError("t, acc and x/speed must have the same length")
+    lines = [f"# {c}" for c in comments] + [",".join(h for h, _ in cols)]
+    lines += [",".join(map(repr, row)) for row in zip(*(c for _, c in cols))]
+    return "\n".join(lines) + "\n"
+
+
+def pass_mat_bytes(t, acc, *, x=None, speed=None, description: str = "") -> bytes:
+    """A pass as a MATLAB v5 ``.mat`` file (column vectors ``t``, ``acc``, ``x``/``speed``, SI)."""
+    from scipy import io as sio
+
+    data = {"t": np.asarray(t, float), "acc": np.asarray(acc, float)}
+    if x is not None:
+        data["x"] = np.asarray(x, float)
+    if speed is not None:
+        data["speed"] = np.asarray(speed, float)
+    if description:
+        data["description"] = description
+    buf = io.BytesIO()
+    sio.savemat(buf, data, oned_as="column")
+    return buf.getvalue()
+
+
+def vehicle_toml_text(mass_kg, stiffness_N_m, damping_N_s_m, span_m, start_m, comment="") -> str:
+    """The vehicle file (see the module docstring)."""
+    import tomli_w
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return head + tomli_w.dumps({
+        "vehicle": {"mass_kg": float(mass_kg), "stiffness_N_m": float(stiffness_N_m),
+                    "damping_N_s_m": float(damping_N_s_m)},
+        "bridge": {"span_m": float(span_m), "start_m": float(start_m)}})
+
+
+def job_toml_text(vehicle_file: str, passes: list[dict], comment="") -> str:
+    """A job file: ``passes`` holds dicts with ``file`` and ``mass_kg`` (and optional keys)."""
+    import tomli_w
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return head + tomli_w.dumps({"vehicle": str(vehicle_file), "passes": passes})
+
+
+def write_files(files: dict) -> list[Path]:
+    """Write several files all or nothing: every one to a temporary file beside it, then rename.
+
+    ``files`` maps a path to its content: ``str``, ``bytes``, or a callable that writes the file
+    at the temporary path it is given. If anything fails before the renames, no file is left.
+    """
+    staged, created = [], []
+    try:
+        for path, content in files.items():
+            path = Path(path)
+            missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
+            path.parent.mkdir(parents=True, exist_ok=True)
+            created += missing
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            staged.append((tmp, path))
+            if callable(content):
+                os.close(fd)
+                content(Path(tmp))
+            else:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(content.encode() if isinstance(content, str) else content)
+        mask = os.umask(0)
+        os.umask(mask)
+        for tmp, _ in staged:                 # mkstemp makes 0600 files; give the usual mode
+            os.chmod(tmp, 0o666 & ~mask)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        for d in sorted(set(created), key=lambda d: len(d.parts), reverse=True):   # folders made here
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        raise
+    return [path for _, path in staged]

@@ -1,0 +1,399 @@
+"""Field data: `vbi simulate` -> files -> `vbi estimate`, and every input check from a bad file."""
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import scenarios
+from scenarios import fielddata
+from scenarios.cli import main
+from scenarios.commands import estimate as estimate_cmd
+from scenarios.runs import estimate_from_records
+
+
+# --------------------------------------------------------------------------------------------
+# the round trip on simulated passes (paper case, class C)
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """The paper's case simulated once: the scenario, its records and `vbi simulate`'s folders."""
+    import engines
+
+    root = tmp_path_factory.mktemp("sim")
+    sc = scenarios.paper("C", seed=1)
+    scenarios.save(sc, root / "scenario.toml")
+    records = [engines.get("reference").simulate(sc, i) for i in range(len(sc.passes))]
+    return sc, records, root
+
+
+def _simulate(root, fmt):
+    out = root / fmt
+    if not (out / "job.toml").exists():
+        assert main(["simulate", str(root / "scenario.toml"), "--out", str(out), "--format", fmt,
+                     "--json", str(root / f"simulate-{fmt}.json")]) == 0
+    return out
+
+
+def _read_profile(path):
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    return data[:, 0], data[:, 1], data[:, 2], data[:, 3]
+
+
+def _in_process_job(sc, records):
+    veh = fielddata.VehicleFile(sc.vehicle.mass_kg, sc.vehicle.stiffness_N_m,
+                                sc.vehicle.damping_N_s_m, sc.bridge.span_m, 0.0)
+    passes = [{"t": r.t, "acc": r.acc, "x": r.x,
+               "mass_kg": sc.vehicle.mass_kg + p.added_mass_kg} for r, p in zip(records, sc.passes)]
+    return fielddata.from_arrays(passes, veh)
+
+
+def test_simulate_writes_the_files_estimate_reads(simulated, capsys):
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    assert sorted(p.name for p in out.iterdir()) == ["job.toml", "pass_1.csv", "pass_2.csv",
+                                                      "truth.csv", "vehicle.toml"]
+    job = fielddata.read_job(out / "job.toml")
+    assert [p["mass_kg"] for p in job["passes"]] == [1000.0, 1100.0]
+    veh = fielddata.read_vehicle(out / "vehicle.toml")
+    assert (veh.mass_kg, veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, veh.start_m) == \
+        (1000.0, 5e4, 5000.0, 25.0, 0.0)
+    p1 = fielddata.read_pass(out / "pass_1.csv")
+    assert np.array_equal(p1.t, records[0].t) and np.array_equal(p1.acc, records[0].acc)
+    assert np.array_equal(p1.position, records[0].x)          # repr floats: exact
+    table = json.loads((root / "simulate-csv.json").read_text())
+    assert [r["samples"] for r in table["passes"]] == [r.t.size for r in records]
+
+
+def test_round_trip_equals_in_process_estimate(simulated, tmp_path, capsys):
+    """simulate -> files -> `vbi estimate` gives the in-process estimate bit for bit, and that is
+    the paper's known-initial-state estimate (scenarios.run's) up to the constant R(x0)."""
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    dest = tmp_path / "est"
+    assert main(["estimate", "--job", str(out / "job.toml"), "--out", str(dest),
+                 "--estimator", "paper", "--json", str(tmp_path / "copy.json")]) == 0
+    x, rough, lower, upper = _read_profile(dest / "profile.csv")
+    ref = estimate_cmd.estimate(_in_process_job(sc, records), "paper")
+    assert np.array_equal(x, ref.x) and np.array_equal(rough, ref.roughness)
+    assert np.isnan(lower).all() and np.isnan(upper).all()
+    assert x[0] == 0.0 and x[-1] == 25.0 and x.size == 2501
+
+    known = estimate_from_records(sc, records)
+    on = (known.x >= 0) & (known.x <= sc.bridge.span_m)
+    diff = known.roughness[on] - rough
+    assert np.max(np.abs(known.x[on] - x)) < 1e-12
+    assert np.ptp(diff) < 1e-12 * np.std(rough)                  # a constant offset only ...
+    assert diff.mean() == pytest.approx(sc.roughness.height(-sc.approach_length_m), abs=1e-12)
+
+    summary = json.loads((dest / "summary.json").read_text())
+    assert json.loads((tmp_path / "copy.json").read_text()) == summary
+    assert summary["estimator"]["name"] == "paper"
+    assert summary["uncertainty"]["available"] is False and "NaN" in summary["uncertainty"]["note"]
+    assert summary["iso8608"]["class"] == "C"
+    assert summary["iso8608"]["class_limits_m3"] == [128e-6, 512e-6]
+    assert 1.5 < summary["iso8608"]["fit"]["waviness"] < 2.5
+    assert summary["band_m"] == [0.5, 10.0]
+    cons = summary["consistency"]
+    assert cons["bridge_term_off_to_on_ratio"] < 1e-2              # the passes agree
+    assert cons["pass_pairs"][0]["acc_correlation"] > 0.99
+    assert abs(cons["pass_pairs"][0]["best_shift_m"]) < 0.005
+    assert (dest / "profile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if summary["outputs"]["rerun_rrd"] is None:                   # viz.rerun has no estimate writer
+        assert "save_estimate" in summary["outputs"]["rerun_note"]
+        assert not (dest / "estimate.rrd").exists()
+    else:
+        assert (dest / "estimate.rrd").stat().st_size > 0
+    assert "ISO 8608 class" in capsys.readouterr().out
+
+
+def test_mat_round_trip_matches_csv(simulated, tmp_path):
+    sc, records, root = simulated
+    out = _simulate(root, "mat")
+    assert main(["estimate", "--job", str(out / "job.toml"), "--out", str(tmp_path / "m"),
+                 "--estimator", "paper", "--no-figure", "--no-rerun"]) == 0
+    ref = estimate_cmd.estimate(_in_process_job(sc, records), "paper")
+    x, rough, _, _ = _read_profile(tmp_path / "m" / "profile.csv")
+    assert np.array_equal(rough, ref.roughness)
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["profile.csv", "summary.json"]
+
+
+def test_robust_round_trip_when_available(simulated, tmp_path):
+    cls, why = estimate_cmd._robust_estimator()
+    if cls is None:
+        pytest.skip(why)
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    assert main(["estimate", "--job", str(out / "job.toml"), "--out", str(tmp_path / "r"),
+                 "--no-figure"]) == 0                               # auto -> robust
+    ref = estimate_cmd.estimate(_in_process_job(sc, records), "auto")
+    x, rough, lower, upper = _read_profile(tmp_path / "r" / "profile.csv")
+    assert np.array_equal(rough, ref.roughness) and np.array_equal(lower, ref.lower)
+    assert np.all(lower <= rough) and np.all(rough <= upper)
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["estimator"]["name"] == "robust" and summary["uncertainty"]["available"]
+    assert summary["iso8608"]["class"] == "C"
+
+
+def test_command_line_passes_units_and_speed_give_the_same_estimate(simulated, tmp_path):
+    """Pass files in g, ms and km with a speed column instead of x, masses by --added-mass."""
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    for k, r in enumerate(records, 1):
+        lines = ["time (ms);speed [km/h];acceleration [g]"] + [
+            f"{t * 1e3!r};{36.0!r};{a / fielddata.STANDARD_GRAVITY!r}" for t, a in zip(r.t.tolist(), r.acc.tolist())]
+        (tmp_path / f"p{k}.csv").write_text("\n".join(lines) + "\n")
+    veh = tmp_path / "veh.toml"
+    veh.write_text((out / "vehicle.toml").read_text().replace("start_m = 0.0", "start_m = 20.0"))
+    assert main(["estimate", str(tmp_path / "p1.csv"), str(tmp_path / "p2.csv"), "--vehicle", str(veh),
+                 "--added-mass", "0", "100", "--out", str(tmp_path / "u"), "--estimator", "paper",
+                 "--no-figure"]) == 0
+    ref = estimate_cmd.estimate(_in_process_job(sc, records), "paper")
+    x, rough, _, _ = _read_profile(tmp_path / "u" / "profile.csv")
+    assert x.size == ref.x.size
+    assert np.max(np.abs(x - ref.x)) < 1e-9
+    assert np.max(np.abs(rough - ref.roughness)) < 1e-9 * np.std(ref.roughness)
+    units = json.loads((tmp_path / "u" / "summary.json").read_text())["passes"][0]["units"]
+    assert units == {"t": "ms (header)", "acc": "g (header)", "speed": "km/h (header)"}
+
+
+# --------------------------------------------------------------------------------------------
+# every validation error from a small bad file: message names file, column, problem; no output
+
+FS, V, SPAN, START = 200.0, 10.0, 5.0, 2.0       # 5 cm per sample, bridge from 2 m to 7 m
+
+
+def _pass_lines(n=181, *, t=None, acc=None, x=None, header="t [s],x [m],acc [m/s^2]"):
+    t = np.arange(n) / FS if t is None else np.asarray(t, float)
+    x = V * t if x is None else np.asarray(x, float)
+    acc = 0.3 * np.sin(2 * np.pi * 3.0 * t) if acc is None else np.asarray(acc, float)
+    rows = [header] + [f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), acc.tolist())]
+    return "\n".join(rows) + "\n"
+
+
+@pytest.fixture
+def files(tmp_path):
+    """A good vehicle file and two good passes; tests overwrite one with a bad file."""
+    (tmp_path / "vehicle.toml").write_text(
+        "[vehicle]\nmass_kg = 1000.0\nstiffness_N_m = 5.0e4\ndamping_N_s_m = 5000.0\n"
+        f"[bridge]\nspan_m = {SPAN}\nstart_m = {START}\n")
+    for k in (1, 2):
+        (tmp_path / f"pass_{k}.csv").write_text(_pass_lines())
+    return tmp_path
+
+
+def _run(d, *extra, passes=("pass_1.csv", "pass_2.csv"), masses=("1000", "1100")):
+    argv = ["estimate", *[str(d / p) for p in passes], "--vehicle", str(d / "vehicle.toml"),
+            "--out", str(d / "out"), "--json", str(d / "out.json"), "--estimator", "paper"]
+    if masses:
+        argv += ["--mass", *masses]
+    return main(argv + list(extra))
+
+
+def _fails(d, capsys, *pieces, **kw):
+    args = kw.pop("args", ())
+    assert _run(d, *args, **kw) == 2
+    err = capsys.readouterr().err
+    for piece in pieces:
+        assert piece in err, f"{piece!r} not in {err!r}"
+    assert not (d / "out").exists() and not (d / "out.json").exists()
+    assert not [p for p in d.rglob("*.tmp")]
+    return err
+
+
+def test_good_small_files_run(files, capsys):
+    assert _run(files) == 0
+    assert sorted(p.name for p in (files / "out").iterdir()) == ["profile.csv", "profile.png",
+                                                                  "summary.json"]
+    x, *_ = _read_profile(files / "out" / "profile.csv")
+    assert x[0] == pytest.approx(0.0) and x[-1] == pytest.approx(SPAN)
+
+
+def test_time_not_increasing(files, capsys):
+    t = np.arange(181) / FS
+    t[50] = t[49]
+    (files / "pass_2.csv").write_text(_pass_lines(t=t))
+    _fails(files, capsys, "pass_2.csv: column 't'", "time is not increasing", "line 52",
+           f"{float(t[50])!r} s after {float(t[49])!r} s")
+
+
+def test_sampling_not_uniform_unless_resample(files, capsys):
+    t = np.arange(181) / FS
+    t[100:] += 0.5 / FS                                # a half-step hiccup
+    (files / "pass_1.csv").write_text(_pass_lines(t=t, x=V * t))
+    _fails(files, capsys, "pass_1.csv: column 't'", "sampling is not uniform", "--resample")
+    assert _run(files, "--resample") == 0
+    info = json.loads((files / "out.json").read_text())["passes"][0]
+    assert info["resampled"]["sampling_rate_hz"] == pytest.approx(FS)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_nan_or_infinite_sample(files, capsys, bad):
+    acc = 0.3 * np.sin(2 * np.pi * 3.0 * np.arange(181) / FS)
+    acc[30] = bad
+    (files / "pass_1.csv").write_text(_pass_lines(acc=acc))
+    _fails(files, capsys, "pass_1.csv: column 'acc'", "line 32", str(bad), "must be finite")
+
+
+def test_gravity_said_or_removed(files, capsys):
+    acc = 9.81 + 0.3 * np.sin(2 * np.pi * 3.0 * np.arange(181) / FS)
+    (files / "pass_2.csv").write_text(_pass_lines(acc=acc))
+    _fails(files, capsys, "pass_2.csv: column 'acc'", "still contains gravity", "--remove-gravity")
+    assert _run(files, "--remove-gravity") == 0
+    info = json.loads((files / "out.json").read_text())["passes"]
+    assert info[1]["gravity_removed_m_s2"] == pytest.approx(np.mean(acc))
+    assert info[0]["gravity_removed_m_s2"] == 0.0
+
+
+def test_record_does_not_cover_the_bridge(files, capsys):
+    t = np.arange(121) / FS                            # 0 .. 6 m: ends before 7 m
+    (files / "pass_2.csv").write_text(_pass_lines(t=t))
+    _fails(files, capsys, "pass_2.csv: column 'x'", "does not cover the bridge", "0 .. 5 m",
+           "vehicle.toml: [bridge] start_m")
+
+
+def test_passes_do_not_overlap(files, capsys):
+    t = np.arange(181) / FS
+    (files / "pass_2.csv").write_text(_pass_lines(t=t, x=100.0 + V * t))
+    _fails(files, capsys, "do not overlap", "pass_1.csv: column 'x'", "pass_2.csv: column 'x'")
+
+
+@pytest.mark.parametrize("masses, piece", [(("1100", "1000"), "pass 2"), (("1000", "1000"), "every pass")])
+def test_masses_not_increasing(files, capsys, masses, piece):
+    _fails(files, capsys, "--mass", "masses are not increasing", piece, masses=masses)
+
+
+def test_masses_not_increasing_in_a_job_file(files, capsys):
+    (files / "job.toml").write_text('vehicle = "vehicle.toml"\n[[passes]]\nfile = "pass_1.csv"\n'
+                                    'mass_kg = 1200.0\n[[passes]]\nfile = "pass_2.csv"\nadded_mass_kg = 100.0\n')
+    assert main(["estimate", "--job", str(files / "job.toml"), "--out", str(files / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "job.toml: passes[].mass_kg" in err and "not increasing" in err and "pass_2.csv" in err
+    assert not (files / "out").exists()
+
+
+def test_sampling_rate_too_low_for_the_band(files, capsys):
+    _fails(files, capsys, "pass_1.csv: column 't'", "200 Hz", "too low for the roughness band",
+           "0.1-10 m", args=("--band", "0.1", "10"))
+
+
+@pytest.mark.parametrize("text, pieces", [
+    ("t [s],acc [m/s^2]\n" + "0.0,1.0\n" * 3, ["pass_1.csv: column 't'", "only 3 samples"]),
+    ("time [s],accel [m/s^2]\n0.0,1.0\n", ["pass_1.csv", "no 'acc' column", "'accel [m/s^2]'"]),
+    ("t [s],acc [m/s^2]\n0.0,1.0\n0.005,oops\n", ["pass_1.csv: column 'acc'", "line 3", "'oops' is not a number"]),
+    ("t [s],acc [m/s^2]\n0.0,1.0\n0.005\n", ["pass_1.csv: line 3", "1 cells"]),
+    ("t [s],acc [furlong/fortnight^2]\n0.0,1.0\n", ["pass_1.csv: column 'acc'", "unknown unit 'furlong"]),
+    ("# nothing here\n", ["pass_1.csv", "no header"]),
+])
+def test_malformed_csv(files, capsys, text, pieces):
+    (files / "pass_1.csv").write_text(text)
+    _fails(files, capsys, *pieces)
+
+
+def test_position_not_increasing_and_no_speed(files, capsys):
+    t = np.arange(181) / FS
+    x = V * t
+    x[60] = x[59]
+    (files / "pass_1.csv").write_text(_pass_lines(x=x))
+    _fails(files, capsys, "pass_1.csv: column 'x'", "position is not increasing", "line 62",
+           f"({float(x[60])!r} m after {float(x[59])!r} m)")
+    (files / "pass_1.csv").write_text("t [s],acc [m/s^2]\n" + "".join(
+        f"{a!r},0.0\n" for a in t.tolist()))
+    _fails(files, capsys, "pass_1.csv", "no 'x' or 'speed' column", "--speed")
+    assert _run(files, "--speed", str(V)) == 0
+
+
+def test_unit_conflict_between_header_and_option(files, capsys):
+    _fails(files, capsys, "pass_1.csv: column 'acc'", "header states unit 'm/s^2'", "--acc-unit says 'g'",
+           args=("--acc-unit", "g"))
+
+
+def test_paper_estimator_needs_equal_speeds(files, capsys):
+    t = np.arange(181) / FS
+    (files / "pass_2.csv").write_text(_pass_lines(t=t, x=1.05 * V * t))
+    _fails(files, capsys, "pass_2.csv: column 'x'", "drift", "same positions")
+
+
+def test_bad_mat_files(files, capsys):
+    t = np.arange(181) / FS
+    (files / "pass_1.mat").write_bytes(fielddata.pass_mat_bytes(t, 0.1 * t, x=V * t))
+    (files / "pass_2.mat").write_bytes(fielddata.pass_mat_bytes(t, 0.1 * t, x=V * t))
+    assert _run(files, passes=("pass_1.mat", "pass_2.mat")) == 0
+    shutil.rmtree(files / "out")
+    (files / "out.json").unlink()
+    _fails(files, capsys, "pass_1.mat", "no variable 'a'", "--mat-acc", "t, x",
+           passes=("pass_1.mat", "pass_2.mat"), args=("--mat-acc", "a"))
+    acc = 0.1 * t
+    acc[7] = np.nan
+    (files / "pass_2.mat").write_bytes(fielddata.pass_mat_bytes(t, acc, x=V * t))
+    _fails(files, capsys, "pass_2.mat: variable 'acc'", "element 8", "nan",
+           passes=("pass_1.mat", "pass_2.mat"))
+    (files / "pass_2.mat").write_text("not a mat file")
+    _fails(files, capsys, "pass_2.mat", "not a readable MATLAB", passes=("pass_1.mat", "pass_2.mat"))
+
+
+@pytest.mark.parametrize("text, pieces", [
+    ("[vehicle]\nmass_kg = 1000.0\nstiffness_N_m = 5e4\n[bridge]\nspan_m = 5.0\nstart_m = 2.0\n",
+     ["vehicle.toml", "[vehicle] damping_N_s_m is missing"]),
+    ("[vehicle]\nmass_kg = 1000.0\nstiffness_N_m = -5e4\ndamping_N_s_m = 5e3\n[bridge]\nspan_m = 5.0\nstart_m = 2.0\n",
+     ["vehicle.toml", "[vehicle] stiffness_N_m must be a finite number > 0"]),
+    ("[vehicle]\nmass_kg = 1000.0\nstiffness_N_m = 5e4\ndamping_N_s_m = 5e3\nwheels = 4\n[bridge]\nspan_m = 5.0\nstart_m = 2.0\n",
+     ["vehicle.toml", "unknown keys ['wheels']"]),
+    ("[vehicle\n", ["vehicle.toml", "not valid TOML"]),
+])
+def test_bad_vehicle_file(files, capsys, text, pieces):
+    (files / "vehicle.toml").write_text(text)
+    _fails(files, capsys, *pieces)
+
+
+def test_bad_job_file(files, capsys):
+    (files / "job.toml").write_text('vehicle = "vehicle.toml"\n[[passes]]\nfile = "pass_1.csv"\n'
+                                    'mass_kg = 1000.0\nlane = 2\n')
+    assert main(["estimate", "--job", str(files / "job.toml"), "--out", str(files / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "job.toml: passes[1]: unknown keys ['lane']" in err
+    assert main(["estimate", "--out", str(files / "out")]) == 2
+    assert "no pass files" in capsys.readouterr().err
+    assert _run(files, masses=()) == 2
+    assert "no pass masses" in capsys.readouterr().err
+    assert _run(files, masses=("1000",)) == 2
+    assert "--mass: 1 values for 2 pass files" in capsys.readouterr().err
+    assert not (files / "out").exists()
+
+
+def test_write_files_is_all_or_nothing(tmp_path):
+    def broken(path):
+        path.write_text("half")
+        raise RuntimeError("disk full")
+
+    target = tmp_path / "new" / "deeper"
+    with pytest.raises(RuntimeError, match="disk full"):
+        fielddata.write_files({target / "a.csv": "x\n", target / "b.png": b"\x89PNG", target / "c.rrd": broken})
+    assert not (tmp_path / "new").exists()                      # the folders it made are gone too
+    written = fielddata.write_files({target / "a.csv": "x\n", target / "c.rrd": lambda p: p.write_text("ok")})
+    assert [p.name for p in written] == ["a.csv", "c.rrd"]
+    assert (target / "c.rrd").read_text() == "ok"
+    assert (target / "a.csv").stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask():
+    import os
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_robust_requested_but_missing(files, capsys, monkeypatch):
+    monkeypatch.setattr(estimate_cmd, "_robust_estimator", lambda: (None, "estimator.robust is not in this version"))
+    assert main(["estimate", str(files / "pass_1.csv"), str(files / "pass_2.csv"), "--vehicle",
+                 str(files / "vehicle.toml"), "--mass", "1000", "1100", "--out", str(files / "out"),
+                 "--estimator", "robust"]) == 2
+    assert "--estimator paper" in capsys.readouterr().err
+    assert main(["estimate", str(files / "pass_1.csv"), str(files / "pass_2.csv"), "--vehicle",
+                 str(files / "vehicle.toml"), "--mass", "1000", "1100", "--out", str(files / "out"),
+                 "--no-figure"]) == 0                                # auto falls back, and says so
+    notes = json.loads((files / "out" / "summary.json").read_text())["estimator"]["notes"]
+    assert notes and "paper" in notes[0]
+    assert math.isnan(float((files / "out" / "profile.csv").read_text().splitlines()[1].split(",")[2]))
