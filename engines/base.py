@@ -21,7 +21,7 @@ TRUTH_CHANNELS = (
     "vehicle_vel",       # du_v/dt [m/s]
     "contact_disp",      # w = u_b(x, t) + R(x) [m]
     "bridge_disp",       # u_b(x(t), t) under the wheel [m] (0 off the bridge)
-    "contact_force",     # F on the bridge, upward positive [N] (paper eq. 6); >= 0 is lift-off
+    "contact_force",     # wheel-deck contact force F, upward on the deck [N] (paper eq. 6); > 0 pulls
     "midspan_disp",      # u_b(L/2, t) [m]
     "lift_off",          # 1.0 while the wheel is off the deck, else 0.0
 )

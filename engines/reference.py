@@ -270,11 +270,12 @@ class ReferenceEngine(Engine):
         fs = k * (u - w) + c * (ud - wd)
         udd = -fs / m
         F = -mg + fs if interaction else -mg
+        Fc = -mg + fs
         if on[0]:
             f_prev = Hphi[0] * F
         n_out = t_sensor.size
         out = np.empty((5, n_out))                    # u, u', u'', w, F at the sensor samples
-        out[:, 0] = u, ud, udd, w, F
+        out[:, 0] = u, ud, udd, w, Fc
         Qs = np.zeros((n_out, nm))
         lift = np.zeros(n_out)
         flying = False
@@ -299,7 +300,7 @@ class ReferenceEngine(Engine):
                     e_new = relax_a * e_rel + relax_b
                     if ut - bh * GRAVITY - e_new > wp:
                         e_rel, ed_rel = e_new, (mg - k * e_new) / c
-                        fs, F, udd = mg, 0.0, -GRAVITY
+                        fs, F, Fc, udd = mg, 0.0, 0.0, -GRAVITY
                     else:
                         flying = False                # landed: solve this step in contact
                 if not flying:
@@ -311,11 +312,12 @@ class ReferenceEngine(Engine):
                     else:                             # moving force: F = -m g, bridge uncoupled
                         F = -mg
                         fs = (fst - kb * F) / (1.0 + kap / m)
-                    if unilateral and F > 0.0:        # the deck would pull: the wheel lifts off
+                    Fc = -mg + fs                     # the wheel's contact force (paper eq. 6)
+                    if unilateral and Fc > 0.0:       # the deck would pull: the wheel lifts off
                         flying = True
                         e_rel = relax_a * (u - w) + relax_b
                         ed_rel = (mg - k * e_rel) / c
-                        fs, F, udd = mg, 0.0, -GRAVITY
+                        fs, F, Fc, udd = mg, 0.0, 0.0, -GRAVITY
                     else:
                         udd = -fs / m
                 u, ud = ut + bh * udd, udt + gh * udd
@@ -327,7 +329,7 @@ class ReferenceEngine(Engine):
                     w, wd = wp, wdp
                 if flying:
                     w, wd = u - e_rel, ud - ed_rel
-            out[:, j] = u, ud, udd, w, F
+            out[:, j] = u, ud, udd, w, Fc
             lift[j] = flying
             Qs[j] = Y[0]
 

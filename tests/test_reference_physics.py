@@ -77,7 +77,9 @@ def test_moving_constant_force_against_closed_form(speed):
     on = (rec.x > 0) & (rec.x < sc.bridge.span_m)
     exact = _moving_force_midspan(sc.bridge, sc.vehicle.mass_kg, speed, rec.t[on])
     assert rel_rms(rec.truth["midspan_disp"][on], exact) < 2e-3
-    assert np.allclose(rec.truth["contact_force"], -sc.vehicle.mass_kg * GRAVITY)
+    # the wheel's contact force (eq. 6) still follows the body; the bridge feels only -m g
+    m = sc.vehicle.mass_kg
+    assert np.allclose(rec.truth["contact_force"], -m * GRAVITY - m * rec.acc)
 
 
 def test_sprung_mass_on_rigid_harmonic_road_steady_state():
@@ -117,6 +119,14 @@ def test_unilateral_contact_lifts_off_and_flies_freely():
     assert uni.truth["contact_force"].max() <= 0.0     # a unilateral contact never pulls
     assert np.allclose(uni.acc[flying], -GRAVITY)      # the body falls freely while airborne
     assert np.allclose(uni.truth["contact_force"][flying], 0.0)
+
+
+def test_moving_force_bridge_still_reports_lift_off():
+    sc = Scenario(roughness=Roughness.iso8608("E", seed=3), passes=(Pass(10.0, 0.0),),
+                  physics=Physics(interaction=False, contact="unilateral"))
+    rec = engines.get("reference").simulate(sc, 0)
+    assert rec.truth["lift_off"].mean() > 0.01
+    assert rec.truth["contact_force"].max() <= 0.0
 
 
 def test_interaction_off_bridge_response_is_proportional_to_mass():
