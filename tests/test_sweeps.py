@@ -139,7 +139,7 @@ def test_moving_force_bridge_is_proportional_to_the_mass_and_the_error_falls_to_
     eng = engines.get("reference")
     r1, r2 = eng.simulate(sc, 0), eng.simulate(sc, 1)
     lam = sc.added_mass_ratio(1)
-    for key in ("bridge_disp", "midspan_disp", "contact_force"):
+    for key in ("bridge_disp", "midspan_disp", "beam_disp"):     # the bridge's response
         a, b = r1.truth[key], r2.truth[key]
         assert np.max(np.abs(b - lam * a)) <= 1e-9 * np.max(np.abs(b)), key
 
