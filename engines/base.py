@@ -124,6 +124,19 @@ class Engine:
         raise NotImplementedError
 
 
+def substeps_per_sample(scenario, default: int) -> int:
+    """Internal steps per sensor sample: ``default`` unless ``scenario.solver_step_s`` is set,
+    which must then divide the sensor step."""
+    if scenario.solver_step_s is None:
+        return default
+    dt_sensor = 1.0 / scenario.sensor.sampling_rate_hz
+    sub = max(1, int(round(dt_sensor / scenario.solver_step_s)))
+    if abs(dt_sensor / sub - scenario.solver_step_s) > 1e-6 * scenario.solver_step_s:
+        raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
+                         f"got {scenario.solver_step_s}")
+    return sub
+
+
 def sample_times(scenario, pass_index: int) -> np.ndarray:
     """Sensor sample times [s] of a pass: t_k = k / fs up to the end of the departure slab."""
     fs = scenario.sensor.sampling_rate_hz

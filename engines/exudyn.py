@@ -73,7 +73,7 @@ import scipy.sparse
 import exudyn as exu
 from exudyn import itemInterface as ei
 
-from .base import Engine, EngineError, Record, sample_times, versions_of
+from .base import Engine, EngineError, Record, sample_times, substeps_per_sample, versions_of
 from .reference import GRAVITY
 
 __all__ = ["ExudynEngine"]
@@ -214,13 +214,7 @@ class ExudynEngine(Engine):
     def _simulate(self, sc, pass_index: int) -> Record:
         t_sensor = sample_times(sc, pass_index)
         dt_sensor = 1.0 / sc.sensor.sampling_rate_hz
-        if sc.solver_step_s is None:
-            sub = self.substeps
-        else:
-            sub = max(1, int(round(dt_sensor / sc.solver_step_s)))
-            if abs(dt_sensor / sub - sc.solver_step_s) > 1e-6 * sc.solver_step_s:
-                raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
-                                 f"got {sc.solver_step_s}")
+        sub = substeps_per_sample(sc, self.substeps)
         h = dt_sensor / sub
         n_steps = (t_sensor.size - 1) * sub
         # the run at 2 h must reach the last sample: an odd step count gets one step more

@@ -30,7 +30,7 @@ import numpy as np
 import scipy
 import scipy.linalg
 
-from .base import Engine, EngineError, Record, sample_times, versions_of
+from .base import Engine, EngineError, Record, sample_times, substeps_per_sample, versions_of
 
 __all__ = ["ReferenceEngine", "BeamModel", "hermite_shape"]
 
@@ -172,14 +172,7 @@ class ReferenceEngine(Engine):
 
     # ------------------------------------------------------------------ time stepping
     def _simulate(self, sc, pass_index: int) -> Record:
-        dt_sensor = 1.0 / sc.sensor.sampling_rate_hz
-        if sc.solver_step_s is None:
-            sub = self.substeps
-        else:
-            sub = max(1, int(round(dt_sensor / sc.solver_step_s)))
-            if abs(dt_sensor / sub - sc.solver_step_s) > 1e-6 * sc.solver_step_s:
-                raise ValueError(f"solver_step_s must divide the sensor step {dt_sensor} s; "
-                                 f"got {sc.solver_step_s}")
+        sub = substeps_per_sample(sc, self.substeps)
         if not self.extrapolate:
             return self._march(sc, pass_index, sub, self._grid(sc, pass_index, sub))
         grid = self._grid(sc, pass_index, 2 * sub)
