@@ -3,9 +3,12 @@
 This package never imports an engine: it works on measured data as well as on simulated records.
 """
 
+from .band import DEFAULT_BAND_M, band_limit, check_band
 from .double_pass import DoublePassEstimator, Estimate, estimate_roughness
 from .metrics import err1, err2, on_bridge, profile_errors
 from .numerics import integrate
+from .robust import RobustEstimate, RobustEstimator, bridge_regressor, wheel_profile
 
 __all__ = ["DoublePassEstimator", "Estimate", "estimate_roughness", "err1", "err2", "on_bridge",
-           "profile_errors", "integrate"]
+           "profile_errors", "integrate", "band_limit", "check_band", "DEFAULT_BAND_M",
+           "RobustEstimator", "RobustEstimate", "wheel_profile", "bridge_regressor"]

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-from scipy import signal
 
 __all__ = ["band_limit", "DEFAULT_BAND_M", "check_band"]
 
@@ -34,6 +35,7 @@ def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
     Apply the same operator, on the same window, to an estimate and to the truth before
     comparing them.
     """
+    from scipy import signal  # lazy: keeps `import estimator` light
     x = np.asarray(x, dtype=float)
     y = np.asarray(profile, dtype=float)
     if x.shape != y.shape or x.ndim != 1 or x.size < 16:
@@ -43,5 +45,13 @@ def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
     coef = np.polyfit(x - x.mean(), y, 1)
     y = y - np.polyval(coef, x - x.mean())
     nyq = 0.5 / dx
-    sos = signal.butter(order, [1.0 / hi / nyq, min(1.0 / lo / nyq, 0.99)], btype="bandpass", output="sos")
+    sos = _butter(int(order), 1.0 / hi / nyq, min(1.0 / lo / nyq, 0.99)).copy()
     return signal.sosfiltfilt(sos, y, padtype="odd", padlen=min(y.size - 1, int(3 * hi / dx)))
+
+
+@functools.lru_cache(maxsize=128)
+def _butter(order: int, low: float, high: float) -> np.ndarray:
+    from scipy import signal  # lazy: keeps `import estimator` light
+    sos = signal.butter(order, [low, high], btype="bandpass", output="sos")
+    sos.setflags(write=False)
+    return sos

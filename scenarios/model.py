@@ -121,18 +121,58 @@ class Pass:
 
 @dataclasses.dataclass(frozen=True)
 class Sensor:
-    """The vehicle accelerometer.
+    """The vehicle accelerometer: sampling rate and error model (the defaults: an ideal sensor).
+
+    The errors are applied to the simulated records after the simulation
+    (:func:`scenarios.sensors.apply`); the clean signal stays in ``truth["acc_clean"]``. Named
+    presets (IEPE, MEMS ADXL355-class, smartphone): :func:`scenarios.sensors.preset`.
 
     Parameters
     ----------
     sampling_rate_hz : float
         Sampling rate fs [Hz] (paper: 1000).
+    noise_density_ug_rthz : float
+        White noise density [ug/sqrt(Hz)] (1 ug = 9.81e-6 m/s^2), flat up to fs/2: the
+        per-sample standard deviation is density * sqrt(fs / 2).
+    noise_percent_rms : float
+        White noise whose standard deviation is this percentage of the clean record's RMS
+        (over the whole pass), the literature's "5 % noise" convention [%].
+    bias_m_s2 : float
+        Constant offset [m/s^2] (the same in every pass).
+    drift_m_s3 : float
+        Linear drift of the offset during a pass [m/s^3] (offset = bias + drift * t).
+    resolution_m_s2 : float
+        Quantization step (one LSB) [m/s^2]; 0 = not quantized.
+    seed : int
+        Seed of the noise; every pass draws its own independent stream from (seed, pass index).
     """
 
     sampling_rate_hz: float = 1000.0
+    noise_density_ug_rthz: float = 0.0
+    noise_percent_rms: float = 0.0
+    bias_m_s2: float = 0.0
+    drift_m_s3: float = 0.0
+    resolution_m_s2: float = 0.0
+    seed: int = 0
 
     def __post_init__(self):
         _positive(self, "sampling_rate_hz")
+        _non_negative(self, "noise_density_ug_rthz", "noise_percent_rms", "resolution_m_s2")
+        for name in ("bias_m_s2", "drift_m_s3"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
+                raise ValueError(f"Sensor.{name} must be a finite number; got {value!r}")
+        import numbers
+        if not (isinstance(self.seed, numbers.Integral) and not isinstance(self.seed, bool)
+                and self.seed >= 0):
+            raise ValueError(f"Sensor.seed must be an integer >= 0; got {self.seed!r}")
+        object.__setattr__(self, "seed", int(self.seed))      # plain int (TOML, JSON)
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when the sensor adds no error (the records are used as simulated)."""
+        return not (self.noise_density_ug_rthz or self.noise_percent_rms or self.bias_m_s2
+                    or self.drift_m_s3 or self.resolution_m_s2)
 
 
 CONTACT_MODELS = ("bilateral", "unilateral")

@@ -1,4 +1,5 @@
-"""``scenarios.run``: simulate every pass of a scenario on one engine, then estimate the profile."""
+"""``scenarios.run``: simulate every pass of a scenario on one engine, apply the sensor, then
+estimate the profile with the estimator chosen by name."""
 
 from __future__ import annotations
 
@@ -7,7 +8,11 @@ import time
 
 import numpy as np
 
-__all__ = ["Run", "run", "estimate_from_records"]
+__all__ = ["Run", "run", "estimate_from_records", "ESTIMATORS", "band_metrics"]
+
+#: Estimators by name: the paper's faithful double-pass method (eqs. 26-28, known initial state,
+#: first two passes) and the robust multi-pass estimator of ``estimator.robust``.
+ESTIMATORS = ("paper", "robust")
 
 
 @dataclasses.dataclass
@@ -19,14 +24,19 @@ class Run:
     scenario : Scenario
     engine : str
     records : list of engines.Record
-        One per pass.
-    estimate : estimator.Estimate
-        The profile estimated from the first two passes (paper eqs. 26-28).
+        One per pass, as the sensor read them (``acc`` carries the sensor's errors; the clean
+        acceleration is ``truth["acc_clean"]``).
+    estimate : estimator.Estimate or estimator.RobustEstimate
+        The estimated profile (``.x``, ``.roughness``).
     true_roughness : ndarray
         R at ``estimate.x``.
     metrics : dict
-        err1 [m], err2 [fraction] over the bridge span (paper eqs. 33-34), wall times [s] and the
+        err1 [m], err2 [fraction] over the bridge span (paper eqs. 33-34); err1_band, err2_band:
+        the same after the band-limiting operator (``estimator.band_limit``) is applied alike to
+        the estimate and the truth, with ``band_m`` the band [m]; wall times [s] and the
         lift-off fraction of the passes.
+    estimator : str
+        The estimator's name (:data:`ESTIMATORS`).
     """
 
     scenario: object
@@ -35,12 +45,11 @@ class Run:
     estimate: object
     true_roughness: np.ndarray
     metrics: dict
+    estimator: str = "paper"
 
 
-def estimate_from_records(scenario, records, **options):
-    """The paper's estimate from the first two records of ``scenario``, with the known initial
-    state of each pass (the paper's assumption). ``options`` go to ``DoublePassEstimator``."""
-    import estimator
+def _paper_estimate(scenario, records, **options):
+    import estimator as est_pkg
 
     if len(records) < 2:
         raise ValueError("the double-pass estimate needs two passes")
@@ -49,8 +58,8 @@ def estimate_from_records(scenario, records, **options):
         raise ValueError(f"the paper's estimator needs equal speeds; got {p1.speed_m_s} and {p2.speed_m_s} m/s")
     m1 = scenario.vehicle.mass_kg + p1.added_mass_kg
     m2 = scenario.vehicle.mass_kg + p2.added_mass_kg
-    est = estimator.DoublePassEstimator(m1, scenario.vehicle.stiffness_N_m,
-                                        scenario.vehicle.damping_N_s_m, m2 / m1, **options)
+    est = est_pkg.DoublePassEstimator(m1, scenario.vehicle.stiffness_N_m,
+                                      scenario.vehicle.damping_N_s_m, m2 / m1, **options)
     r1, r2 = records[0], records[1]
     n = min(r1.acc.size, r2.acc.size)
     return est.estimate(
@@ -60,36 +69,94 @@ def estimate_from_records(scenario, records, **options):
         initial_velocity_m_s=(r1.truth["vehicle_vel"][0], r2.truth["vehicle_vel"][0]))
 
 
-def run(scenario, engine: str = "reference", **estimator_options) -> Run:
-    """Simulate every pass of ``scenario`` on ``engine`` and estimate the roughness.
+def _robust_estimate(scenario, records, **options):
+    from estimator.robust import RobustEstimator
+
+    veh = scenario.vehicle
+    est = RobustEstimator(veh.stiffness_N_m, veh.damping_N_s_m, scenario.bridge.span_m, **options)
+    masses = [veh.mass_kg + p.added_mass_kg for p in scenario.passes[:len(records)]]
+    speeds = [p.speed_m_s for p in scenario.passes[:len(records)]]
+    return est.estimate([r.acc for r in records], masses, speeds, scenario.sensor.sampling_rate_hz,
+                        start_positions_m=[float(r.x[0]) for r in records])
+
+
+def estimate_from_records(scenario, records, estimator: str = "paper", **options):
+    """The estimate from the records of ``scenario``.
+
+    ``estimator="paper"``: the paper's estimate from the first two records, with the known
+    initial state of each pass (the paper's assumption); ``options`` go to
+    ``DoublePassEstimator``. ``estimator="robust"``: ``estimator.RobustEstimator`` on all the
+    records, nothing taken from the truth; ``options`` go to its constructor (e.g. ``band_m``).
+    """
+    if estimator == "paper":
+        return _paper_estimate(scenario, records, **options)
+    if estimator == "robust":
+        return _robust_estimate(scenario, records, **options)
+    raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}; got {estimator!r}")
+
+
+def band_metrics(x, estimated, true, span_m: float, band_m) -> dict:
+    """err1_band [m] and err2_band [fraction] over the bridge span after the same band-limiting
+    operator (over the whole record) is applied to the estimate and to the truth."""
+    import estimator as est_pkg
+
+    lo, hi = est_pkg.check_band(band_m)
+    a = est_pkg.band_limit(x, estimated, (lo, hi))
+    b = est_pkg.band_limit(x, true, (lo, hi))
+    errs = est_pkg.profile_errors(x, a, b, span_m)
+    return {"err1_band": errs["err1"], "err2_band": errs["err2"], "band_m": [lo, hi]}
+
+
+def run(scenario, engine: str = "reference", estimator: str = "paper", band_m=None,
+        **estimator_options) -> Run:
+    """Simulate every pass of ``scenario`` on ``engine``, read it with ``scenario.sensor`` and
+    estimate the roughness.
 
     Parameters
     ----------
     scenario : Scenario
     engine : str or engines.Engine
         An engine name (``engines.names()``) or instance.
+    estimator : {"paper", "robust"}
+        The estimator (:data:`ESTIMATORS`).
+    band_m : (float, float), optional
+        Wavelength band [m] of the band-limited metrics (default ``estimator.DEFAULT_BAND_M``,
+        0.5 m to 10 m); the robust estimator estimates in the same band unless
+        ``estimator_options`` set its own ``band_m``.
     estimator_options
-        Passed to ``estimator.DoublePassEstimator`` (e.g. ``integration_order``).
+        Passed to the estimator (``DoublePassEstimator`` or ``RobustEstimator``).
     """
     import engines
-    import estimator
+    import estimator as est_pkg
 
+    from .sensors import apply_to_record
+
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}; got {estimator!r}")
+    band = est_pkg.check_band(est_pkg.DEFAULT_BAND_M if band_m is None else band_m)
     eng = engines.get(engine) if isinstance(engine, str) else engine
     start = time.perf_counter()
     records = [eng.simulate(scenario, i) for i in range(len(scenario.passes))]
     sim_wall = time.perf_counter() - start
+    records = [apply_to_record(r, scenario.sensor, i) for i, r in enumerate(records)]
+    if estimator == "robust":
+        estimator_options.setdefault("band_m", band)
     start = time.perf_counter()
-    est = estimate_from_records(scenario, records, **estimator_options)
+    est = estimate_from_records(scenario, records, estimator=estimator, **estimator_options)
     est_wall = time.perf_counter() - start
     true = scenario.roughness.height(est.x)
+    span = scenario.bridge.span_m
     metrics = {"err1": float("nan"), "err2": float("nan")}
-    if np.any(true[estimator.on_bridge(est.x, scenario.bridge.span_m)]):
-        metrics.update(estimator.profile_errors(est.x, est.roughness, true, scenario.bridge.span_m))
+    if np.any(true[est_pkg.on_bridge(est.x, span)]):
+        metrics.update(est_pkg.profile_errors(est.x, est.roughness, true, span))
+        metrics.update(band_metrics(est.x, est.roughness, true, span, band))
     else:                              # smooth bridge: err2 undefined, err1 still meaningful
-        metrics["err1"] = estimator.profile_errors(est.x, est.roughness, true, scenario.bridge.span_m)["err1"]
+        metrics["err1"] = est_pkg.profile_errors(est.x, est.roughness, true, span)["err1"]
+        metrics.update({"err1_band": band_metrics(est.x, est.roughness, true, span, band)["err1_band"],
+                        "err2_band": float("nan"), "band_m": list(band)})
     metrics.update({
         "simulate_wall_s": sim_wall, "estimate_wall_s": est_wall,
         "lift_off_fraction": float(np.mean([r.meta.get("lift_off_fraction", 0.0) for r in records])),
     })
     return Run(scenario=scenario, engine=eng.name, records=records, estimate=est,
-               true_roughness=true, metrics=metrics)
+               true_roughness=true, metrics=metrics, estimator=estimator)

@@ -1,0 +1,679 @@
+"""A multi-pass roughness estimator for real data: noise, unknown initial state, unequal passes.
+
+The paper's estimator (``double_pass``) combines two passes as (lambda ans1 - ans2) / (lambda - 1):
+exact on noise-free data with a mass-proportional bridge response, but it multiplies the sensor
+noise by about sqrt(lambda^2 + 1) / (lambda - 1) (15 for lambda = 1.1), needs the initial state of
+each pass, equal speeds and exactly two passes. This estimator keeps the physics and drops those
+needs.
+
+Model
+-----
+For pass j (mass m_j, acceleration a_j, wheel position x_j(t)) the vehicle's equation of motion
+m_j a_j + c (u' - w') + k (u - w) = 0 gives the wheel's (contact point's) vertical displacement
+from the acceleration alone, without the bridge:
+
+    w_j = u_j + m_j y_j,   u_j = double integral of a_j,   c y_j' + k y_j = a_j.
+
+An unknown initial state adds an offset and a trend to u_j (annihilated by the band-limiting
+operator, which removes the least-squares line) and a transient decaying as exp(-k t / c) to y_j
+(a nuisance column of the fit; the first ``settle_m`` metres are not fitted either).
+On the bridge the wheel rides on the deflected deck, w_j = R(x_j) + u_b,j, and the deck deflection
+is the response of the (linear) bridge to the contact force, which the accelerometer measures:
+F_j = -m_j (g + a_j). In modal form (simply supported beam, mode shapes sin(i pi x / L), Rayleigh
+damping fitted to xi in modes 1 and 2, oscillators discretized exactly for a piecewise-linear
+input):
+
+    u_b,j(t) = theta * c_j(t),   c_j(t) = sum_i phi_i(x_j(t)) [h_i * (phi_i(x_j) F_j)](t),
+    h_i: q'' + 2 xi_i w_i q' + w_i^2 q = input,  w_i = i^2 w_1,  theta = 2 / (bridge mass).
+
+Passes are aligned by position on a common grid (their own samples when the speeds are equal;
+cubic interpolation otherwise), and passes with the same mass and positions are averaged first
+(everything is linear in the acceleration, so this is exact and N passes cost two).
+
+theta, f1 = w_1 / (2 pi) and xi are the bridge's unknowns. The pass deviations D_j = w_j - mean(w)
+do not contain R, so they identify them: least squares in theta, a grid plus Nelder-Mead search
+over f1 and xi, in the band-limited domain, weighted by the number of passes and whitened by the
+vehicle's transfer function (white sensor noise is then white). The estimate is
+
+    R = mean_j(w_j) - theta_s * mean_j(c_j),
+
+band-limited to the wavelengths the user states. The plain average is what survives noise: the N
+passes' noise is averaged, not amplified as by the paper's combination. The bridge term is small
+(about 2-3 % of R in the band 0.5-10 m on the paper's case) but above the noise-free target, and
+the part of it that differs between two passes at one speed and 10 % apart in mass is tiny (the
+deck's response to the added weight): with noise of 0.3 % of the acceleration's RMS or more,
+theta is not identifiable from such passes (its least-squares uncertainty is about as large as
+theta at 1 %). Passes at different speeds identify it far better (the deck's vibration at f1 maps
+to other wavelengths while R stays put): 3 % apart in speed give about ten times the signal.
+So theta is shrunk toward zero by its uncertainty (positive-part James-Stein, theta_s =
+max(0, 1 - kappa / z^2) theta with z = theta / std and a threshold kappa that accounts for the
+search over f1 and xi, :data:`KAPPA`): a well-identified bridge is removed in full, an
+unidentifiable one is left in instead of being fitted to the noise. Fits heavier than the
+premise allows (a bridge lighter than ``min_bridge_mass_ratio`` vehicles) are rejected. A known
+bridge (mass, f1, xi, e.g. from drawings and an ambient vibration test) can be given: the mass
+is then a prior on theta.
+
+The per-sample uncertainty ``std_band`` combines the noise of the mean (one pass's band-limited
+noise variance from the residuals, within and between groups of passes, over N) and the bridge
+term's: the linearized joint covariance of (theta, f1, xi) (a HAC sandwich) propagated to the
+profile, plus, for the part shrunk away, its envelope scaled by the fitted value or the detection
+threshold. It is about calibrated when noise dominates and conservative when the bridge term is
+left in unidentified.
+
+Everything here works on plain arrays; no engine is imported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+
+from .band import DEFAULT_BAND_M, band_limit, check_band
+from .numerics import DEFAULT_ORDER, integrate
+
+__all__ = ["RobustEstimator", "RobustEstimate", "wheel_profile", "bridge_regressor",
+           "BRIDGE_MODELS"]
+
+GRAVITY = 9.81
+
+#: How the bridge's own deflection is handled: identified and shrunk by its uncertainty ("auto"),
+#: identified and used as is ("full"), or ignored, i.e. the plain average of the passes ("off").
+BRIDGE_MODELS = ("auto", "full", "off")
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _finite_positive(name, value):
+    if not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value)
+            and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+    return float(value)
+
+
+def _per_pass(name, value, n, positive=True):
+    """A scalar broadcast to n passes, or a sequence of n finite numbers."""
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a number or one number per pass ({n}); got {value!r}")
+    if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
+        raise ValueError(f"{name} must be finite{' and > 0' if positive else ''}; got {value!r}")
+    return arr
+
+
+def wheel_profile(acc, sampling_rate_hz: float, mass_kg: float, stiffness_N_m: float,
+                  damping_N_s_m: float, order: int = DEFAULT_ORDER) -> np.ndarray:
+    """The wheel's vertical displacement w = u + m y from the body acceleration alone.
+
+    u is the double integral of ``acc`` and y solves c y' + k y = acc, both from a zero state
+    (the true initial state adds an offset and a trend to u and an exp(-k t / c) transient to y).
+    """
+    a = np.asarray(acc, dtype=float)
+    dt = 1.0 / sampling_rate_hz
+    u = integrate(integrate(a, dt, order=order), dt, order=order)
+    y = integrate(a / damping_N_s_m, dt, 0.0, decay=stiffness_N_m / damping_N_s_m, order=order)
+    return u + mass_kg * y
+
+
+@dataclasses.dataclass(frozen=True)
+class _ModalFilters:
+    """Exact (first-order-hold) discretizations of the modal oscillators of one (f1, xi)."""
+    coefs: tuple
+
+    @staticmethod
+    @functools.lru_cache(maxsize=4096)
+    def build(f1_hz, xi, n_modes, dt, damping="rayleigh"):
+        from scipy import signal  # lazy: keeps `import estimator` light
+        w1 = 2 * math.pi * f1_hz
+        coefs = []
+        for i in range(1, n_modes + 1):
+            w = i * i * w1
+            # Rayleigh damping fitted to xi in modes 1 and 2 (DESIGN.md); "constant": xi in all
+            z = xi * (4.0 / (i * i) + i * i) / 5.0 if damping == "rayleigh" else xi
+            b, a, _ = signal.cont2discrete(([1.0], [1.0, 2 * z * w, w * w]), dt, method="foh")
+            coefs.append((np.ravel(b), np.ravel(a)))
+        return _ModalFilters(tuple(coefs))
+
+
+def bridge_regressor(acc, mass_kg: float, x, sampling_rate_hz: float, span_m: float,
+                     frequency_hz: float, damping_ratio: float, n_modes: int = 3,
+                     damping: str = "rayleigh", _filters=None) -> np.ndarray:
+    """c(t) with the deck deflection under the wheel u_b = theta c, theta = 2 / (bridge mass).
+
+    The contact force F = -m (g + a) (measured through ``acc``) drives the modal oscillators of a
+    simply supported beam of span ``span_m`` (mode shapes sin(i pi x / L), w_i = i^2 w_1),
+    starting at rest; the wheel is on the deck for 0 <= x <= L.
+    """
+    from scipy import signal  # lazy: keeps `import estimator` light
+    a = np.asarray(acc, dtype=float)
+    x = np.asarray(x, dtype=float)
+    dt = 1.0 / sampling_rate_hz
+    filt = _filters or _ModalFilters.build(frequency_hz, damping_ratio, n_modes, dt, damping)
+    force = -mass_kg * (GRAVITY + a)
+    on = (x >= 0.0) & (x <= span_m)
+    out = np.zeros_like(a)
+    for i, (b, den) in enumerate(filt.coefs, start=1):
+        phi = np.where(on, np.sin(i * math.pi * x / span_m), 0.0)
+        out += phi * signal.lfilter(b, den, phi * force)
+    return out
+
+
+def _whitener(mass_kg, stiffness, damping, dt):
+    """The vehicle's transfer w -> a, s^2 (c s + k) / (m s^2 + c s + k), as a proper filter plus
+    a final difference: white acceleration noise becomes (nearly) white again."""
+    from scipy import signal  # lazy: keeps `import estimator` light
+    b, a = signal.bilinear([damping, stiffness, 0.0], [mass_kg, damping, stiffness], 1.0 / dt)
+
+    def apply(v):
+        from scipy import signal  # lazy: keeps `import estimator` light
+        out = signal.lfilter(b, a, v)
+        return np.gradient(out, dt)
+    return apply
+
+
+def _crosscov(a, b, max_lag):
+    """sum_t a_t b_(t+tau) for tau = -max_lag..max_lag."""
+    n = a.size
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    r = np.fft.irfft(np.conj(np.fft.rfft(a, nfft)) * np.fft.rfft(b, nfft), nfft)
+    return np.concatenate([r[nfft - max_lag:], r[:max_lag + 1]])
+
+
+def _autocov(v, max_lag):
+    n = v.size
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    f = np.fft.rfft(v, nfft)
+    r = np.fft.irfft(f * np.conj(f), nfft)[:max_lag + 1]
+    return r
+
+
+# ------------------------------------------------------------------------------------ result
+@dataclasses.dataclass
+class RobustEstimate:
+    """The result of :meth:`RobustEstimator.estimate`.
+
+    Attributes
+    ----------
+    x : ndarray
+        Common position grid [m] of the passes (the first pass's samples when speeds are equal).
+    roughness : ndarray
+        Estimated R(x) [m], full resolution, with the unobservable offset and trend removed
+        (compare it with the truth through :func:`estimator.band_limit`, as the metrics do).
+    roughness_band : ndarray
+        ``band_limit(x, roughness, band_m)``: the estimate in the stated band.
+    std_band : ndarray
+        Per-sample standard uncertainty [m] of ``roughness_band``.
+    lower_band, upper_band : ndarray
+        ``roughness_band`` -/+ the ``confidence`` quantile times ``std_band``.
+    band_m : tuple
+        (shortest, longest) wavelength [m] of the band.
+    confidence : float
+    bridge : dict
+        The bridge term: ``frequency_hz``, ``damping_ratio``, ``theta`` (fitted, 1/kg),
+        ``theta_std``, ``z`` (theta / theta_std), ``shrinkage`` (the factor applied, 0 = bridge
+        term not removed), ``theta_used``, ``mass_kg`` (2 / theta_used, or None), ``model``.
+    bridge_term_band : ndarray
+        theta_used * band-limited mean regressor [m] (what was subtracted).
+    noise_std_band : float
+        Estimated standard deviation [m] of one pass's band-limited wheel-profile noise.
+    wheel_profiles : ndarray
+        (n_passes, n) per-pass wheel profiles on ``x`` (detrended, not band-limited).
+    n_passes : int
+    """
+
+    x: np.ndarray
+    roughness: np.ndarray
+    roughness_band: np.ndarray
+    std_band: np.ndarray
+    lower_band: np.ndarray
+    upper_band: np.ndarray
+    band_m: tuple
+    confidence: float
+    bridge: dict
+    bridge_term_band: np.ndarray
+    noise_std_band: float
+    wheel_profiles: np.ndarray
+    n_passes: int
+
+
+# ------------------------------------------------------------------------------------ estimator
+class RobustEstimator:
+    """Roughness from N >= 2 passes of any masses and speeds, with unknown initial states.
+
+    Parameters (scikit-learn style: set and validated in the constructor)
+    ----------
+    stiffness_N_m, damping_N_s_m : float
+        Suspension k_v [N/m] and c_v [N s/m] (the same vehicle in every pass; the mass is given
+        per pass to :meth:`estimate`).
+    span_m : float
+        Bridge span L [m]; positions are measured from the left support (the deck is 0 <= x <= L).
+    band_m : (float, float)
+        Wavelength band [m] of the estimate (default 0.5 m to 10 m).
+    bridge_model : {"auto", "full", "off"}
+        See :data:`BRIDGE_MODELS`.
+    bridge_frequency_hz, bridge_damping_ratio : float, optional
+        The bridge's f1 [Hz] and damping ratio, if known; otherwise identified from the passes.
+    bridge_mass_kg : float, optional
+        The bridge's mass [kg] if known: a prior on theta = 2 / mass with relative standard
+        deviation ``bridge_mass_rel_std``, combined with the data (no shrinkage toward zero).
+    min_bridge_mass_ratio : float
+        The bridge is at least this many times heavier than the vehicle (the method's premise,
+        paper section 2.1): fits with theta > 2 / (ratio * mean vehicle mass) are rejected.
+    n_modes : int
+        Bridge modes in the bridge term (default 3).
+    frequency_range_hz : (float, float)
+        Search range for f1 [Hz].
+    settle_m : float
+        Length [m] at the start of the record left out of the fit (the initial-state transient
+        decays as exp(-k x / (c v)), 1/e in about 1 m on the paper's case).
+    confidence : float
+        Coverage of ``lower_band``/``upper_band`` (default 0.95).
+    integration_order : int
+        Stencil of the high-order quadrature (``estimator.integrate``).
+    """
+
+    def __init__(self, stiffness_N_m: float, damping_N_s_m: float, span_m: float, *,
+                 band_m=DEFAULT_BAND_M, bridge_model: str = "auto",
+                 bridge_frequency_hz: float | None = None, bridge_damping_ratio: float | None = None,
+                 bridge_mass_kg: float | None = None, bridge_mass_rel_std: float = 0.2,
+                 min_bridge_mass_ratio: float = 10.0,
+                 n_modes: int = 3, frequency_range_hz=(0.5, 20.0), settle_m: float = 3.0,
+                 confidence: float = 0.95, integration_order: int = DEFAULT_ORDER):
+        self.stiffness_N_m = _finite_positive("stiffness_N_m", stiffness_N_m)
+        self.damping_N_s_m = _finite_positive("damping_N_s_m", damping_N_s_m)
+        self.span_m = _finite_positive("span_m", span_m)
+        self.band_m = check_band(band_m)
+        if bridge_model not in BRIDGE_MODELS:
+            raise ValueError(f"bridge_model must be one of {BRIDGE_MODELS}; got {bridge_model!r}")
+        self.bridge_model = bridge_model
+        self.bridge_frequency_hz = (None if bridge_frequency_hz is None
+                                    else _finite_positive("bridge_frequency_hz", bridge_frequency_hz))
+        if bridge_damping_ratio is not None and not (
+                isinstance(bridge_damping_ratio, (int, float)) and 0 < bridge_damping_ratio < 1):
+            raise ValueError(f"bridge_damping_ratio must be in (0, 1); got {bridge_damping_ratio!r}")
+        self.bridge_damping_ratio = None if bridge_damping_ratio is None else float(bridge_damping_ratio)
+        self.bridge_mass_kg = (None if bridge_mass_kg is None
+                               else _finite_positive("bridge_mass_kg", bridge_mass_kg))
+        self.bridge_mass_rel_std = _finite_positive("bridge_mass_rel_std", bridge_mass_rel_std)
+        self.min_bridge_mass_ratio = _finite_positive("min_bridge_mass_ratio", min_bridge_mass_ratio)
+        if not (isinstance(n_modes, (int, np.integer)) and 1 <= n_modes <= 10):
+            raise ValueError(f"n_modes must be an integer in [1, 10]; got {n_modes!r}")
+        self.n_modes = int(n_modes)
+        try:
+            flo, fhi = (float(f) for f in frequency_range_hz)
+        except (TypeError, ValueError):
+            raise ValueError(f"frequency_range_hz must be a pair (low, high) [Hz]; got {frequency_range_hz!r}") from None
+        if not (0 < flo < fhi and math.isfinite(fhi)):
+            raise ValueError(f"frequency_range_hz must satisfy 0 < low < high; got {frequency_range_hz!r}")
+        self.frequency_range_hz = (flo, fhi)
+        if not (isinstance(settle_m, (int, float)) and math.isfinite(settle_m) and settle_m >= 0):
+            raise ValueError(f"settle_m must be a finite number >= 0; got {settle_m!r}")
+        self.settle_m = float(settle_m)
+        if not (isinstance(confidence, (int, float)) and 0 < confidence < 1):
+            raise ValueError(f"confidence must be in (0, 1); got {confidence!r}")
+        self.confidence = float(confidence)
+        if not (isinstance(integration_order, (int, np.integer)) and 2 <= integration_order <= 12):
+            raise ValueError(f"integration_order must be an integer in [2, 12]; got {integration_order!r}")
+        self.integration_order = int(integration_order)
+
+    # ------------------------------------------------------------------ public
+    def estimate(self, accelerations, masses_kg, speeds_m_s, sampling_rate_hz, *,
+                 start_positions_m=0.0, positions_m=None) -> RobustEstimate:
+        """Estimate R(x) from N >= 2 passes.
+
+        Parameters
+        ----------
+        accelerations : sequence of array_like
+            One acceleration record [m/s^2] per pass (gravity removed), any lengths.
+        masses_kg : sequence of float
+            The vehicle's mass in each pass [kg]. The bridge is identified from the differences
+            between passes, in mass or in speed; identical passes leave the bridge term in.
+        speeds_m_s : float or sequence of float
+            Constant speed of each pass [m/s] (ignored for a pass whose ``positions_m`` is given).
+        sampling_rate_hz : float or sequence of float
+            fs of each pass [Hz].
+        start_positions_m : float or sequence of float
+            Wheel position [m] at each pass's first sample (e.g. -approach length).
+        positions_m : sequence of (array_like or None), optional
+            Measured wheel positions [m] per sample (increasing), e.g. from an odometer: passes
+            at varying speed are aligned by position.
+        """
+        accs = [self._check_acc(i, a) for i, a in enumerate(accelerations)]
+        n = len(accs)
+        if n < 2:
+            raise ValueError(f"the estimator needs at least two passes; got {n}")
+        masses = _per_pass("masses_kg", masses_kg, n)
+        fs = _per_pass("sampling_rate_hz", sampling_rate_hz, n)
+        if positions_m is None:
+            positions_m = [None] * n
+        if len(positions_m) != n:
+            raise ValueError(f"positions_m must hold one entry per pass ({n}); got {len(positions_m)}")
+        need_speed = any(p is None for p in positions_m)
+        speeds = _per_pass("speeds_m_s", speeds_m_s, n) if need_speed else np.full(n, np.nan)
+        starts = _per_pass("start_positions_m", start_positions_m, n, positive=False)
+        xs = []
+        for j, (a, p) in enumerate(zip(accs, positions_m)):
+            if p is None:
+                xs.append(starts[j] + speeds[j] * np.arange(a.size) / fs[j])
+            else:
+                xj = np.asarray(p, dtype=float)
+                if xj.shape != a.shape or not np.all(np.isfinite(xj)) or np.any(np.diff(xj) <= 0):
+                    raise ValueError(f"positions_m[{j}] must be finite, strictly increasing and as "
+                                     f"long as its acceleration record ({a.size})")
+                xs.append(xj)
+        return self._estimate(accs, masses, fs, xs)
+
+    # ------------------------------------------------------------------ internals
+    def _check_acc(self, j, acc):
+        a = np.asarray(acc, dtype=float)
+        if a.ndim != 1:
+            raise ValueError(f"accelerations[{j}] must be one-dimensional; got shape {a.shape}")
+        if a.size < 64:
+            raise ValueError(f"accelerations[{j}] needs at least 64 samples; got {a.size}")
+        if not np.all(np.isfinite(a)):
+            bad = int(np.argmax(~np.isfinite(a)))
+            raise ValueError(f"accelerations[{j}] must contain only finite samples; sample {bad} is {a[bad]}")
+        return a
+
+    def _grid(self, xs):
+        lo = max(x[0] for x in xs)
+        hi = min(x[-1] for x in xs)
+        dx = min(float(np.median(np.diff(x))) for x in xs)
+        if hi - lo < self.band_m[1]:
+            raise ValueError(f"the passes overlap over {hi - lo:.3g} m only, less than the band's longest "
+                             f"wavelength {self.band_m[1]} m")
+        if lo > 0 or hi < self.span_m:
+            raise ValueError(f"the passes' common stretch [{lo:.3g}, {hi:.3g}] m must cover the bridge "
+                             f"[0, {self.span_m}] m")
+        check_band(self.band_m, dx)
+        for x in xs:                      # equal grids: use the first pass's samples as they are
+            if x[0] == lo and x.size and abs((x[-1] - x[0]) / (x.size - 1) - dx) < 1e-12 * max(1.0, abs(dx)):
+                m = int(math.floor((hi - lo) / dx + 1e-9)) + 1
+                if all(xx.size >= m and np.allclose(xx[:m], x[:m], rtol=0, atol=1e-9 * dx) for xx in xs):
+                    return x[:m].copy(), [slice(0, m)] * len(xs)
+        m = int(math.floor((hi - lo) / dx + 1e-9)) + 1
+        return lo + dx * np.arange(m), None
+
+    def _to_grid(self, grid, maps, j, xj, v):
+        from scipy import interpolate  # lazy: keeps `import estimator` light
+        if maps is not None:
+            return v[maps[j]]
+        return interpolate.make_interp_spline(xj, v, k=3)(grid)
+
+    @staticmethod
+    def _groups(masses, fs, xs):
+        """Passes with the same mass, rate and positions: their records are averaged first (the
+        wheel profile and the bridge regressor are linear in the acceleration, so this is exact
+        for the estimate and costs one pass per group)."""
+        groups = []
+        for j in range(len(xs)):
+            for g in groups:
+                i = g[0]
+                if (masses[i] == masses[j] and fs[i] == fs[j] and xs[i].size == xs[j].size
+                        and np.array_equal(xs[i], xs[j])):
+                    g.append(j)
+                    break
+            else:
+                groups.append([j])
+        return groups
+
+    def _estimate(self, accs, masses, fs, xs):
+        from scipy import special  # lazy: keeps `import estimator` light
+        k, c = self.stiffness_N_m, self.damping_N_s_m
+        n = len(accs)
+        grid, maps = self._grid(xs)
+        dx = grid[1] - grid[0]
+        band = self.band_m
+        valid = grid >= grid[0] + self.settle_m
+        B = lambda v: band_limit(grid, v, band)                                   # noqa: E731
+
+        # per-pass wheel profiles on the common grid
+        w = np.array([self._to_grid(grid, maps, j, xs[j],
+                                    wheel_profile(accs[j], fs[j], masses[j], k, c, self.integration_order))
+                      for j in range(n)])
+        groups = self._groups(masses, fs, xs)
+        ng = len(groups)
+        cnt = np.array([len(g) for g in groups], dtype=float)
+        rep = [g[0] for g in groups]                        # a representative pass per group
+        g_acc = [np.mean([accs[j] for j in g], axis=0) for g in groups]
+        g_mass = masses[rep]
+        g_fs = fs[rep]
+        g_x = [xs[j] for j in rep]
+        g_maps = None if maps is None else [maps[j] for j in rep]
+        g_w = np.array([w[g].mean(axis=0) for g in groups])
+        wbar = w.mean(axis=0)
+        sw = np.sqrt(cnt)                                   # row weights of the group means
+        # the local speed of each group on the grid (for the whitening filter's time step)
+        g_speed = np.array([float(np.median(np.diff(x))) * f for x, f in zip(g_x, g_fs)])
+        whiten = [_whitener(g_mass[i], k, c, dx / g_speed[i]) for i in range(ng)]
+        Dband = np.array([B(g_w[i] - wbar) for i in range(ng)])
+        # the bridge is identifiable when the passes differ (in mass or in speed)
+        # (or known: mass, f1 and damping given)
+        known = (self.bridge_mass_kg is not None and self.bridge_frequency_hz is not None
+                 and self.bridge_damping_ratio is not None)
+        differ = ng >= 2 and (np.ptp(g_mass) > 1e-9 * g_mass.mean()
+                              or np.ptp(g_speed) > 1e-6 * g_speed.mean())
+        identify = self.bridge_model != "off" and (differ or known)
+        theta_max = 2.0 / (self.min_bridge_mass_ratio * float(masses.mean()))
+        m_rows = int(valid.sum())
+
+        def stack(rows_band):
+            """Rows of the whitened, weighted fit from band-limited group signals."""
+            return np.concatenate([sw[i] * whiten[i](rows_band[i])[valid] for i in range(ng)])
+
+        # nuisance per group: the unknown initial state's transient exp(-k t / c) of y and a
+        # trend in time (not linear in x for a varying speed), band-limited like the data;
+        # projected out of the fit (Frisch-Waugh)
+        cols = []
+        for i in range(ng):
+            tt = np.arange(g_acc[i].size) / g_fs[i]
+            for shape in (np.exp(-k / c * tt), tt):
+                col = np.zeros((ng, grid.size))
+                col[i] = B(self._to_grid(grid, g_maps, i, g_x[i], shape))
+                cols.append(stack(col))
+        Nw = np.array(cols).T
+        keep = np.linalg.norm(Nw, axis=0) > 1e-12 * max(1.0, float(np.linalg.norm(Nw)))
+        Q = np.linalg.qr(Nw[:, keep])[0] if keep.any() else np.zeros((Nw.shape[0], 0))
+        project = lambda v: v - Q @ (Q.T @ v)                                     # noqa: E731
+        yw = project(stack(Dband))
+
+        def regressors(f1, xi):
+            cols = []
+            for i in range(ng):
+                filt = _ModalFilters.build(f1, xi, self.n_modes, 1.0 / g_fs[i])
+                ci = bridge_regressor(g_acc[i], g_mass[i], g_x[i], g_fs[i], self.span_m, f1, xi,
+                                      self.n_modes, _filters=filt)
+                cols.append(self._to_grid(grid, g_maps, i, g_x[i], ci))
+            return np.array(cols)
+
+        def prepare(f1, xi):
+            """Mean regressor, band-limited group deviations and their weighted whitened rows."""
+            C = regressors(f1, xi)
+            cbar = (cnt[:, None] * C).sum(axis=0) / n
+            Z = np.array([B(C[i] - cbar) for i in range(ng)])
+            return cbar, Z, project(stack(Z))
+
+        def fit(f1, xi):
+            """The search's objective: residual sum of squares with 0 <= theta <= theta_max."""
+            zw = prepare(f1, xi)[2]
+            zz = float(zw @ zw)
+            t = min(max(float(zw @ yw) / zz, 0.0), theta_max) if zz > 0 else 0.0
+            return float(((yw - t * zw) ** 2).sum())
+
+        info = {"model": self.bridge_model, "frequency_hz": None, "damping_ratio": None,
+                "theta": 0.0, "theta_std": float("inf"), "theta_std_conditional": float("inf"),
+                "z": 0.0, "shrinkage": 0.0, "theta_used": 0.0, "mass_kg": None, "searched": "none",
+                "groups": ng}
+        cbar = np.zeros_like(grid)
+        Z = np.zeros_like(Dband)
+        theta_used = 0.0
+        var_bridge = np.zeros_like(grid)
+        if identify:
+            f1, xi, searched = self._search(fit)
+            cbar, Z, zw = prepare(f1, xi)
+            zz = float(zw @ zw)
+            theta = float(zw @ yw) / zz if zz > 0 else 0.0
+            # joint covariance of (theta, log f1, log xi) -- the searched ones -- by the
+            # linearized model and a HAC sandwich (residuals are correlated along x)
+            cb = B(cbar)
+            jac, gband = [zw], [cb]
+            h = 1e-3
+            free = {"none": (), "damping": (1,), "frequency": (0,),
+                    "frequency+damping": (0, 1)}[searched]
+            for kk in free:
+                lo_p = (f1 * math.exp(-h), xi) if kk == 0 else (f1, xi * math.exp(-h))
+                hi_p = (f1 * math.exp(h), xi) if kk == 0 else (f1, xi * math.exp(h))
+                c_lo, _, z_lo = prepare(*lo_p)
+                c_hi, _, z_hi = prepare(*hi_p)
+                jac.append(theta * (z_hi - z_lo) / (2 * h))
+                gband.append(theta * (B(c_hi) - B(c_lo)) / (2 * h))
+            J = np.array(jac).T                                   # (groups * m, p)
+            resid_w = yw - theta * zw
+            lags = int(round(2 * band[1] / dx))
+            if differ and zz > 0:
+                cov = self._sandwich(J, resid_w, ng, m_rows, lags)
+                std = math.sqrt(max(cov[0, 0], 0.0))              # marginal over f1, xi
+                # the significance uses the conditional std (f1, xi at the fit), on which the
+                # shrinkage thresholds KAPPA are calibrated
+                std_c = math.sqrt(max(self._sandwich(J[:, :1], resid_w, ng, m_rows, lags)[0, 0], 0.0))
+            else:                                                  # nothing to learn from the data
+                cov = np.zeros((J.shape[1], J.shape[1]))
+                std = std_c = float("inf")
+            z = theta / std_c if 0 < std_c < float("inf") else (0.0 if std_c else float("inf"))
+            G = np.array(gband).T                                 # (grid, p)
+            var_id = np.einsum("ik,kl,il->i", G, cov, G)
+            period = float(np.mean(g_speed)) / f1
+            width = max(1, int(round(2 * period / dx)))
+            env2 = np.convolve(cb ** 2, np.ones(width), mode="same") / width   # envelope^2
+            if self.bridge_mass_kg is not None:                    # prior on theta: combine
+                tp = 2.0 / self.bridge_mass_kg
+                sp = self.bridge_mass_rel_std * tp
+                wdat, wpri = 1.0 / std**2, 1.0 / sp**2
+                theta_used = (theta * wdat + tp * wpri) / (wdat + wpri)
+                shrink = theta_used / theta if theta != 0 else float("nan")
+                post = 1.0 / (wdat + wpri)
+                var_bridge = (var_id * (post / std**2) if 0 < std < float("inf")
+                              else post * cb ** 2)
+            elif self.bridge_model == "full":
+                theta_used, shrink = theta, 1.0
+                var_bridge = var_id
+            else:
+                kappa = self._kappa(searched)
+                plausible = 0.0 < theta <= theta_max
+                shrink = max(0.0, 1.0 - kappa / z**2) if plausible else 0.0
+                theta_used = shrink * theta
+                # the part shrunk away (the bias): the fitted value, or up to the detection
+                # threshold sqrt(kappa) * std when below it, with the phase unknown (the
+                # envelope of the bridge term, not its oscillation)
+                bias2 = (1.0 - shrink) ** 2 * max(theta ** 2, kappa * std_c ** 2)
+                var_bridge = shrink**2 * var_id + bias2 * env2
+            info.update(frequency_hz=f1, damping_ratio=xi, theta=theta, theta_std=std,
+                        theta_std_conditional=std_c, z=z, shrinkage=shrink, theta_used=theta_used,
+                        searched=searched, mass_kg=(2.0 / theta_used if theta_used > 0 else None))
+
+        rough = wbar - theta_used * cbar
+        # the offset and trend are unobservable without the initial state: remove the LS line
+        xc = grid - grid[valid].mean()
+        rough = rough - np.polyval(np.polyfit(xc[valid], rough[valid], 1), xc)
+        rough_band = B(rough)
+        cbar_band = B(cbar)
+        # one pass's band-limited noise variance from the residuals: between the group means
+        # (about the model) and within the groups (pure noise); (N - 1) degrees of freedom
+        # (the transient nuisance is fitted to the band-limited residual of each group)
+        resid_band = Dband - theta_used * Z
+        for i in range(ng):
+            tt = np.arange(g_acc[i].size) / g_fs[i]
+            Nb = np.array([B(self._to_grid(grid, g_maps, i, g_x[i], sh))[valid]
+                           for sh in (np.exp(-k / c * tt), tt)]).T
+            coef = np.linalg.lstsq(Nb, resid_band[i][valid], rcond=None)[0]
+            resid_band[i][valid] -= Nb @ coef
+        ss = sum(cnt[i] * float(np.sum(resid_band[i][valid] ** 2)) for i in range(ng))
+        for i, g in enumerate(groups):
+            if len(g) > 1:
+                ss += float(sum(np.sum(B(w[j] - g_w[i])[valid] ** 2) for j in g))
+        sigma2 = ss / (m_rows * (n - 1))
+        var_mean = sigma2 / n
+        std_band = np.sqrt(var_mean + var_bridge)
+        q = float(special.ndtri(0.5 + 0.5 * self.confidence))
+        return RobustEstimate(
+            x=grid, roughness=rough, roughness_band=rough_band, std_band=std_band,
+            lower_band=rough_band - q * std_band, upper_band=rough_band + q * std_band,
+            band_m=band, confidence=self.confidence, bridge=info,
+            bridge_term_band=theta_used * cbar_band, noise_std_band=math.sqrt(sigma2),
+            wheel_profiles=w, n_passes=n)
+
+    def _search(self, fit):
+        """(f1, xi, what was searched): the bridge parameters minimizing the whitened residual."""
+        from scipy import optimize  # lazy: keeps `import estimator` light
+        f_fix, xi_fix = self.bridge_frequency_hz, self.bridge_damping_ratio
+        if f_fix is not None and xi_fix is not None:
+            return f_fix, xi_fix, "none"
+        xi_lo, xi_hi = 0.002, 0.2
+        if f_fix is not None:
+            grid = np.geomspace(0.005, 0.1, 7)
+            best = min(grid, key=lambda z: fit(f_fix, z))
+            res = optimize.minimize_scalar(lambda lz: fit(f_fix, float(np.exp(lz))), method="bounded",
+                                           bounds=(math.log(max(xi_lo, best / 2)), math.log(min(xi_hi, best * 2))),
+                                           options={"xatol": 1e-2})
+            return f_fix, float(np.exp(res.x)), "damping"
+        flo, fhi = self.frequency_range_hz
+        step = 1.06
+        fgrid = np.geomspace(flo, fhi, max(8, int(math.ceil(math.log(fhi / flo) / math.log(step)))))
+        xgrid = [xi_fix] if xi_fix is not None else [0.02]
+        scores = [(fit(f, z), f, z) for f in fgrid for z in xgrid]
+        _, f0, z0 = min(scores)
+        if xi_fix is not None:
+            res = optimize.minimize_scalar(lambda lf: fit(float(np.exp(lf)), xi_fix), method="bounded",
+                                           bounds=(math.log(f0 / step), math.log(f0 * step)),
+                                           options={"xatol": 1e-4})
+            return float(np.exp(res.x)), xi_fix, "frequency"
+
+        def obj(p):
+            f, z = float(np.exp(p[0])), float(np.exp(p[1]))
+            if not (flo <= f <= fhi and xi_lo <= z <= xi_hi):
+                return float("inf")
+            return fit(f, z)
+        res = optimize.minimize(obj, [math.log(f0), math.log(z0)], method="Nelder-Mead",
+                                options={"xatol": 1e-4, "fatol": 0.0, "maxfev": 60,
+                                         "initial_simplex": [[math.log(f0), math.log(z0)],
+                                                             [math.log(f0 * 1.03), math.log(z0)],
+                                                             [math.log(f0), math.log(z0 * 1.5)]]})
+        return float(np.exp(res.x[0])), float(np.exp(res.x[1])), "frequency+damping"
+
+    @staticmethod
+    def _sandwich(J, resid, n, m, max_lag):
+        """Covariance (J^T J)^-1 M (J^T J)^-1 of a least-squares fit whose residuals are
+        stationary and correlated along the rows: M from the pooled residual autocovariance
+        (Bartlett window up to ``max_lag``); the rows hold n (weighted) group means of m samples
+        each, whose weighted noise variance is n / (n - 1) times the residual's."""
+        max_lag = max(1, min(m - 1, max_lag))
+        res = resid.reshape(n, m)
+        r_cov = sum(_autocov(res[j], max_lag) for j in range(n)) / (n * m) * n / (n - 1)
+        w = r_cov * (1.0 - np.arange(max_lag + 1) / (max_lag + 1))
+        p = J.shape[1]
+        meat = np.zeros((p, p))
+        for j in range(n):
+            Jj = J[j * m:(j + 1) * m]
+            for a in range(p):
+                for b in range(a, p):
+                    cc = _crosscov(Jj[:, a], Jj[:, b], max_lag)     # lags -L..L
+                    val = w[0] * cc[max_lag] + np.sum(w[1:] * (cc[max_lag + 1:] + cc[:max_lag][::-1]))
+                    meat[a, b] += val
+                    meat[b, a] = meat[a, b]
+        bread = np.linalg.pinv(J.T @ J)
+        return bread @ meat @ bread
+
+    @staticmethod
+    def _kappa(searched):
+        """Shrinkage threshold: 1 (James-Stein) for a fixed bridge, more after a search, where
+        the best of many candidate frequencies fits the noise by chance."""
+        return KAPPA[searched]
+
+
+#: Shrinkage thresholds kappa (theta is scaled by max(0, 1 - kappa / z^2)), by what was searched.
+#: Calibrated on the paper's case (classes C, seeds 1-3, 0.36 %, 1 % and 5 % white noise, equal
+#: speeds and speeds 3 % apart): a search over f1 finds z up to about 4.5 in pure noise.
+KAPPA = {"none": 1.0, "damping": 2.0, "frequency": 16.0, "frequency+damping": 16.0}

@@ -1,0 +1,185 @@
+"""The robust multi-pass estimator (estimator.robust), band-limited metrics and ``vbi design``."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import engines
+import estimator
+import scenarios
+from estimator import RobustEstimator, band_limit
+from scenarios import sensors
+from scenarios.runs import band_metrics
+
+K, C, L = 5e4, 5000.0, 25.0
+
+
+@pytest.fixture(scope="module")
+def paper_case():
+    """The paper's case (class C, seed 1): passes at 1000 kg and 1100 kg, 10 m/s, and a third
+    pass at 1100 kg and 10.3 m/s (3 % faster)."""
+    sc = scenarios.paper("C", seed=1)
+    eng = engines.get("reference")
+    recs = [eng.simulate(sc, i) for i in range(2)]
+    fast = dataclasses.replace(sc, passes=(scenarios.Pass(10.3, 100.0),))
+    recs.append(eng.simulate(fast, 0))
+    return sc, recs
+
+
+def _noisy(rec, pct, seed, index):
+    return sensors.apply(scenarios.Sensor(noise_percent_rms=pct, seed=seed), rec.acc, index)
+
+
+def _band_err2(est, sc, band=(0.5, 10.0)):
+    return band_metrics(est.x, est.roughness, sc.roughness.height(est.x), L, band)["err2_band"]
+
+
+def _estimate(accs, masses, speeds, **kw):
+    return RobustEstimator(K, C, L, **kw).estimate(accs, masses, speeds, 1000.0, start_positions_m=-20.0)
+
+
+def test_noise_free_recovers_the_profile_in_band_and_identifies_the_bridge(paper_case):
+    sc, (r1, r2, _) = paper_case
+    est = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0)
+    assert _band_err2(est, sc) < 0.005                        # issue 7 target: <= 0.5 %
+    b = est.bridge
+    assert b["frequency_hz"] == pytest.approx(sc.bridge.natural_frequency_hz(), rel=0.01)
+    assert b["mass_kg"] == pytest.approx(sc.bridge.mass_kg, rel=0.05)
+    assert b["shrinkage"] > 0.99
+    # the band-limited estimate is the band-limiting operator applied to the full estimate
+    assert np.allclose(est.roughness_band, band_limit(est.x, est.roughness))
+    # the plain average leaves the bridge's own deflection in: about 2 % on this case
+    off = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0, bridge_model="off")
+    assert 0.005 < _band_err2(off, sc) < 0.03
+
+
+def test_initial_state_is_not_needed(paper_case):
+    # start both records 5 m later, where the vehicle is moving and the state is unknown
+    sc, (r1, r2, _) = paper_case
+    cut = 500
+    est = RobustEstimator(K, C, L).estimate([r1.acc[cut:], r2.acc[cut:]], [1000.0, 1100.0], 10.0,
+                                            1000.0, start_positions_m=float(r1.x[cut]))
+    assert _band_err2(est, sc) < 0.005
+
+
+def test_passes_3_percent_apart_combine_as_well_as_equal_speeds(paper_case):
+    sc, (r1, r2, r3) = paper_case
+    equal = _band_err2(_estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0), sc)
+    apart = _estimate([r1.acc, r3.acc], [1000.0, 1100.0], [10.0, 10.3])
+    assert apart.x[0] == -20.0 and apart.x[-1] <= 30.0
+    assert _band_err2(apart, sc) < max(1.5 * equal, 0.005)
+    # measured positions instead of speeds give the same estimate
+    pos = _estimate([r1.acc, r3.acc], [1000.0, 1100.0], [10.0, 10.3])
+    meas = RobustEstimator(K, C, L).estimate([r1.acc, r3.acc], [1000.0, 1100.0], None, 1000.0,
+                                             positions_m=[r1.x, r3.x])
+    assert np.allclose(meas.roughness_band, pos.roughness_band, atol=1e-9)
+
+
+def test_any_number_of_passes_and_masses(paper_case):
+    sc, (r1, r2, r3) = paper_case
+    est = _estimate([r1.acc, r2.acc, r3.acc], [1000.0, 1100.0, 1100.0], [10.0, 10.0, 10.3])
+    assert est.n_passes == 3 and est.bridge["groups"] == 3
+    assert _band_err2(est, sc) < 0.005
+
+
+def test_noise_falls_with_the_number_of_passes_as_the_noise_model_predicts(paper_case):
+    # bridge_model="off": the estimate is the plain average, its noise part the mean of the passes'
+    sc, (r1, r2, _) = paper_case
+    clean = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0, bridge_model="off")
+    on = estimator.on_bridge(clean.x, L)
+    rms = {}
+    for n in (2, 8):
+        parts, preds = [], []
+        for seed in range(3):
+            accs = [_noisy(r, 5.0, seed, i) for i, r in enumerate([r1] * (n // 2) + [r2] * (n // 2))]
+            est = _estimate(accs, [1000.0] * (n // 2) + [1100.0] * (n // 2), 10.0, bridge_model="off")
+            parts.append(np.mean((est.roughness_band - clean.roughness_band)[on] ** 2))
+            preds.append(est.noise_std_band ** 2 / n)
+        rms[n] = np.sqrt(np.mean(parts))
+        assert rms[n] == pytest.approx(np.sqrt(np.mean(preds)), rel=0.4)    # the noise model
+    assert rms[2] / rms[8] == pytest.approx(2.0, rel=0.3)                   # 1 / sqrt(N)
+
+
+def test_uncertainty_band_covers_about_the_stated_fraction(paper_case):
+    sc, (r1, r2, r3) = paper_case
+    clean = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0, bridge_model="off")
+    on = estimator.on_bridge(clean.x, L)
+    cover = []
+    for seed in range(4):                       # the noise part alone
+        accs = [_noisy(r, 5.0, 10 + seed, i) for i, r in enumerate([r1, r1, r2, r2])]
+        est = _estimate(accs, [1000.0, 1000.0, 1100.0, 1100.0], 10.0, bridge_model="off")
+        half = est.upper_band - est.roughness_band
+        cover.append(np.mean(np.abs(est.roughness_band - clean.roughness_band)[on] <= half[on]))
+    assert 0.85 <= np.mean(cover) <= 1.0
+    # against the truth, with the bridge identified (speeds 3 % apart, 1 % noise)
+    truth_cover = []
+    for seed in range(2):
+        est = _estimate([_noisy(r1, 1.0, seed, 0), _noisy(r3, 1.0, seed, 1)], [1000.0, 1100.0], [10.0, 10.3])
+        true = band_limit(est.x, sc.roughness.height(est.x))
+        half = est.upper_band - est.roughness_band
+        on3 = estimator.on_bridge(est.x, L)
+        truth_cover.append(np.mean(np.abs(est.roughness_band - true)[on3] <= half[on3]))
+    assert np.mean(truth_cover) >= 0.8
+
+
+def test_noise_is_averaged_not_amplified(paper_case):
+    sc, (r1, r2, _) = paper_case
+    accs = [_noisy(r1, 1.0, 5, 0), _noisy(r2, 1.0, 5, 1)]
+    est = _estimate(accs, [1000.0, 1100.0], 10.0)
+    paper = estimator.DoublePassEstimator(1000.0, K, C, 1.1).estimate(
+        accs[0], accs[1], 1000.0, 10.0, start_position_m=-20.0,
+        initial_displacement_m=(r1.truth["vehicle_disp"][0], r2.truth["vehicle_disp"][0]))
+    e_rob, e_pap = _band_err2(est, sc), _band_err2(paper, sc)
+    assert e_rob < 0.02 and e_pap > 1.5 * e_rob
+    # with the bridge known (mass from drawings, f1 and damping from an ambient test) the bridge
+    # term is removed even where the passes cannot identify it
+    known = _estimate(accs, [1000.0, 1100.0], 10.0, bridge_mass_kg=sc.bridge.mass_kg,
+                      bridge_frequency_hz=sc.bridge.natural_frequency_hz(), bridge_damping_ratio=0.02)
+    assert _band_err2(known, sc) < 0.5 * e_rob
+
+
+def test_validation_messages(paper_case):
+    _, (r1, r2, _) = paper_case
+    est = RobustEstimator(K, C, L)
+    with pytest.raises(ValueError, match="at least two passes"):
+        est.estimate([r1.acc], [1000.0], 10.0, 1000.0)
+    with pytest.raises(ValueError, match="masses_kg"):
+        est.estimate([r1.acc, r2.acc], [1000.0, 1100.0, 1.0], 10.0, 1000.0, start_positions_m=-20.0)
+    bad = r2.acc.copy()
+    bad[7] = np.nan
+    with pytest.raises(ValueError, match=r"accelerations\[1\].*sample 7"):
+        est.estimate([r1.acc, bad], [1000.0, 1100.0], 10.0, 1000.0)
+    with pytest.raises(ValueError, match="cover the bridge"):
+        est.estimate([r1.acc[:3000], r2.acc[:3000]], [1000.0, 1100.0], 10.0, 1000.0, start_positions_m=-20.0)
+    for kwargs, word in [({"band_m": (10.0, 0.5)}, "band_m"), ({"bridge_model": "magic"}, "bridge_model"),
+                         ({"confidence": 1.5}, "confidence"), ({"bridge_damping_ratio": 2.0}, "damping")]:
+        with pytest.raises(ValueError, match=word):
+            RobustEstimator(K, C, L, **kwargs)
+
+
+def test_run_selects_the_estimator_by_name_and_reports_band_metrics():
+    sc = scenarios.paper("C", seed=1)
+    r = scenarios.run(sc, estimator="robust", band_m=(0.5, 25.0))
+    assert r.estimator == "robust" and r.metrics["band_m"] == [0.5, 25.0]
+    assert r.estimate.band_m == (0.5, 25.0)
+    assert r.metrics["err2_band"] < 0.01
+    with pytest.raises(ValueError, match="estimator must be one of"):
+        scenarios.run(sc, estimator="magic")
+
+
+def test_vbi_design_predicts_and_recommends(tmp_path, capsys):
+    from scenarios.cli import main
+    out = tmp_path / "design.json"
+    assert main(["design", "--noise-percent", "1", "--seeds", "1", "--reps", "1", "--passes", "2",
+                 "--speed-spread", "0", "3", "--target", "1", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "cheapest" in text and "paper err2" in text
+    data = json.loads(out.read_text())
+    rows = {r["speed_spread_pct"]: r for r in data["rows"]}
+    assert rows[0.0]["paper_err2_band_mean_pct"] > rows[0.0]["robust_err2_band_mean_pct"]
+    assert rows[3.0]["paper_err2_band_mean_pct"] is None           # the paper needs equal speeds
+    assert rows[3.0]["robust_err2_band_mean_pct"] < 1.0
+    assert data["recommendation"]["1 % RMS"]["speed_spread_pct"] == 3.0
+    assert main(["design", "--passes", "3"]) == 2                   # odd: half at each mass
