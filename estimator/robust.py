@@ -118,6 +118,32 @@ def wheel_profile(acc, sampling_rate_hz: float, mass_kg: float, stiffness_N_m: f
     return u + mass_kg * y
 
 
+def _foh_oscillator(w: float, z: float, dt: float):
+    """First-order-hold discretization of 1 / (s^2 + 2 z w s + w^2), as (b, a) of a filter.
+
+    The same result as ``scipy.signal.cont2discrete(..., method="foh")`` (one 4x4 matrix
+    exponential of the augmented state matrix), without its transfer-function conversions,
+    which cost milliseconds per call and dominated the estimator's (f1, xi) search.
+    """
+    from scipy.linalg import expm
+    em = np.zeros((4, 4))
+    em[0, 1] = dt
+    em[1, 0] = -w * w * dt
+    em[1, 1] = -2.0 * z * w * dt
+    em[1, 2] = dt                       # input column B = (0, 1)
+    em[2, 3] = 1.0                      # the hold's ramp
+    ms = expm(em)
+    ad = ms[:2, :2]
+    m12, m13 = ms[:2, 2], ms[:2, 3]
+    bd = m12 - m13 + ad @ m13
+    dd = m13[0]                         # C = (1, 0), D = 0
+    tr, det = ad[0, 0] + ad[1, 1], ad[0, 0] * ad[1, 1] - ad[0, 1] * ad[1, 0]
+    den = np.array([1.0, -tr, det])
+    # C adj(zI - A) B = z b1 + (-a22 b1 + a12 b2), with C = (1, 0)
+    num = dd * den + np.array([0.0, bd[0], -ad[1, 1] * bd[0] + ad[0, 1] * bd[1]])
+    return num, den
+
+
 @dataclasses.dataclass(frozen=True)
 class _ModalFilters:
     """Exact (first-order-hold) discretizations of the modal oscillators of one (f1, xi)."""
@@ -126,15 +152,13 @@ class _ModalFilters:
     @staticmethod
     @functools.lru_cache(maxsize=4096)
     def build(f1_hz, xi, n_modes, dt, damping="rayleigh"):
-        from scipy import signal  # lazy: keeps `import estimator` light
         w1 = 2 * math.pi * f1_hz
         coefs = []
         for i in range(1, n_modes + 1):
             w = i * i * w1
             # Rayleigh damping fitted to xi in modes 1 and 2 (DESIGN.md); "constant": xi in all
             z = xi * (4.0 / (i * i) + i * i) / 5.0 if damping == "rayleigh" else xi
-            b, a, _ = signal.cont2discrete(([1.0], [1.0, 2 * z * w, w * w]), dt, method="foh")
-            coefs.append((np.ravel(b), np.ravel(a)))
+            coefs.append(_foh_oscillator(w, z, dt))
         return _ModalFilters(tuple(coefs))
 
 

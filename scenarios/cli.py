@@ -6,7 +6,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# The suite's linear algebra is many tiny products (modal steps, small least-squares fits), where
+# a multi-threaded BLAS only adds start-up and contention: measured, `vbi estimate` with the robust
+# estimator took 1.65 s with OpenBLAS's threads and 0.54 s with one. Sweeps parallelize across
+# processes instead. A user's own setting of these variables wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 #: name -> (module, one-line help)
 COMMANDS = {
