@@ -911,6 +911,14 @@ class DaskExecutor(_Executor):
         except ImportError as exc:           # pragma: no cover - dask is a dependency
             raise ValueError("Dask is not installed: pip install 'dask[distributed]'") from exc
         if self.address is None:
+            import dask
+            # the workers' statistical profiler samples every thread each 10 ms: measurable CPU
+            # stolen from 0.15 s tasks, and nothing here reads the profiles
+            # Dask's nannies export MALLOC_TRIM_THRESHOLD_, which also switches off glibc's
+            # adaptive mmap threshold: every array above 128 kB is then mmap'ed and page-faulted
+            # afresh. A run allocates many such arrays; keep them on the heap.
+            dask.config.set({"distributed.worker.profile.enabled": False,
+                             "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 64 * 2**20})
             self.cluster = distributed.LocalCluster(
                 n_workers=self.n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR)
