@@ -6,6 +6,8 @@ import functools
 
 import numpy as np
 
+from .filters import butter_bandpass_sos, sosfiltfilt
+
 __all__ = ["band_limit", "DEFAULT_BAND_M", "check_band"]
 
 #: Default analysis band, as wavelengths [m]: 0.5 m to 10 m.
@@ -35,23 +37,23 @@ def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
     Apply the same operator, on the same window, to an estimate and to the truth before
     comparing them.
     """
-    from scipy import signal  # lazy: keeps `import estimator` light
     x = np.asarray(x, dtype=float)
     y = np.asarray(profile, dtype=float)
     if x.shape != y.shape or x.ndim != 1 or x.size < 16:
         raise ValueError("x and profile must be 1-D arrays of one length (at least 16 samples)")
     dx = (x[-1] - x[0]) / (x.size - 1)
     lo, hi = check_band(band_m, dx)
-    coef = np.polyfit(x - x.mean(), y, 1)
-    y = y - np.polyval(coef, x - x.mean())
+    xc = x - x.mean()
+    xc = xc - xc.mean()                  # the least-squares line (as np.polyfit(xc, y, 1) fits it)
+    y = y - y.mean()
+    y = y - (np.dot(xc, y) / np.dot(xc, xc)) * xc
     nyq = 0.5 / dx
     sos = _butter(int(order), 1.0 / hi / nyq, min(1.0 / lo / nyq, 0.99)).copy()
-    return signal.sosfiltfilt(sos, y, padtype="odd", padlen=min(y.size - 1, int(3 * hi / dx)))
+    return sosfiltfilt(sos, y, padtype="odd", padlen=min(y.size - 1, int(3 * hi / dx)))
 
 
 @functools.lru_cache(maxsize=128)
 def _butter(order: int, low: float, high: float) -> np.ndarray:
-    from scipy import signal  # lazy: keeps `import estimator` light
-    sos = signal.butter(order, [low, high], btype="bandpass", output="sos")
+    sos = butter_bandpass_sos(order, low, high)     # = scipy.signal.butter(..., output="sos")
     sos.setflags(write=False)
     return sos

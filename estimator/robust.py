@@ -68,10 +68,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import statistics
 
 import numpy as np
 
 from .band import DEFAULT_BAND_M, band_limit, check_band
+from .filters import lfilter
 from .numerics import DEFAULT_ORDER, integrate
 
 __all__ = ["RobustEstimator", "RobustEstimate", "wheel_profile", "bridge_regressor",
@@ -118,6 +120,73 @@ def wheel_profile(acc, sampling_rate_hz: float, mass_kg: float, stiffness_N_m: f
     return u + mass_kg * y
 
 
+#: Pade (13, 13) coefficients of exp (Higham 2005, as scipy.linalg.expm's highest degree).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+
+
+def _expm(a):
+    """Matrix exponential of a small dense matrix: scaling and squaring with the (13, 13) Pade
+    approximant (Higham 2005), to rounding precision (scipy.linalg.expm without its import).
+
+    The matrix is balanced first by a diagonal similarity in powers of two (exact), so a badly
+    scaled one (w^2 dt next to dt) needs no more squarings than its eigenvalues call for."""
+    a = np.array(a, dtype=float)
+    n = a.shape[0]
+    d = np.ones(n)
+    for _ in range(8):
+        changed = False
+        for i in range(n):
+            c = float(np.abs(a[:, i]).sum() - abs(a[i, i]))
+            r = float(np.abs(a[i, :]).sum() - abs(a[i, i]))
+            if c == 0.0 or r == 0.0:
+                continue
+            f = 2.0 ** round(0.5 * math.log2(r / c))
+            if f != 1.0:
+                a[:, i] *= f
+                a[i, :] /= f
+                d[i] *= f
+                changed = True
+        if not changed:
+            break
+    norm = float(np.abs(a).sum(axis=0).max())
+    s = max(0, int(math.ceil(math.log2(norm / 5.371920351148152)))) if norm > 0 else 0
+    a = a / 2.0 ** s
+    b = _PADE13
+    ident = np.eye(a.shape[0])
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a4 @ a2
+    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2) + b[7] * a6 + b[5] * a4 + b[3] * a2
+             + b[1] * ident)
+    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * ident
+    r = np.linalg.solve(v - u, v + u)
+    for _ in range(s):
+        r = r @ r
+    return r * d[:, None] / d[None, :]
+
+
+def _bilinear2(b, a, fs):
+    """``scipy.signal.bilinear(b, a, fs)`` (the same polynomial arithmetic, so the same
+    coefficients): the analog filter b(s) / a(s) mapped by s = 2 fs (z - 1) / (z + 1)."""
+    b = np.trim_zeros(np.atleast_1d(np.asarray(b, dtype=float)), "f")
+    a = np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "f")
+    fac = np.sqrt(fs * 2)
+    zp1 = np.polynomial.Polynomial((+1, 1)) / fac
+    zm1 = np.polynomial.Polynomial((-1, 1)) * fac
+    n = max(len(a), len(b)) - 1
+    num = sum(b_ * zp1 ** (n - q) * zm1 ** q for q, b_ in enumerate(b[::-1]))
+    den = sum(a_ * zp1 ** (n - p) * zm1 ** p for p, a_ in enumerate(a[::-1]))
+    num, den = num.coef[::-1].copy(), den.coef[::-1].copy()
+    den = np.trim_zeros(den, "f")
+    num, den = num / den[0], den / den[0]
+    lead = 0                                  # scipy's normalize: drop ~zero leading terms
+    while lead < num.size - 1 and abs(num[lead]) <= 1e-14:
+        lead += 1
+    return num[lead:], den
+
+
 def _foh_oscillator(w: float, z: float, dt: float):
     """First-order-hold discretization of 1 / (s^2 + 2 z w s + w^2), as (b, a) of a filter.
 
@@ -125,14 +194,13 @@ def _foh_oscillator(w: float, z: float, dt: float):
     exponential of the augmented state matrix), without its transfer-function conversions,
     which cost milliseconds per call and dominated the estimator's (f1, xi) search.
     """
-    from scipy.linalg import expm
     em = np.zeros((4, 4))
     em[0, 1] = dt
     em[1, 0] = -w * w * dt
     em[1, 1] = -2.0 * z * w * dt
     em[1, 2] = dt                       # input column B = (0, 1)
     em[2, 3] = 1.0                      # the hold's ramp
-    ms = expm(em)
+    ms = _expm(em)
     ad = ms[:2, :2]
     m12, m13 = ms[:2, 2], ms[:2, 3]
     bd = m12 - m13 + ad @ m13
@@ -164,36 +232,39 @@ class _ModalFilters:
 
 def bridge_regressor(acc, mass_kg: float, x, sampling_rate_hz: float, span_m: float,
                      frequency_hz: float, damping_ratio: float, n_modes: int = 3,
-                     damping: str = "rayleigh", _filters=None) -> np.ndarray:
+                     damping: str = "rayleigh", _filters=None, _shapes=None) -> np.ndarray:
     """c(t) with the deck deflection under the wheel u_b = theta c, theta = 2 / (bridge mass).
 
     The contact force F = -m (g + a) (measured through ``acc``) drives the modal oscillators of a
     simply supported beam of span ``span_m`` (mode shapes sin(i pi x / L), w_i = i^2 w_1),
     starting at rest; the wheel is on the deck for 0 <= x <= L.
     """
-    from scipy import signal  # lazy: keeps `import estimator` light
     a = np.asarray(acc, dtype=float)
     x = np.asarray(x, dtype=float)
     dt = 1.0 / sampling_rate_hz
     filt = _filters or _ModalFilters.build(frequency_hz, damping_ratio, n_modes, dt, damping)
     force = -mass_kg * (GRAVITY + a)
-    on = (x >= 0.0) & (x <= span_m)
+    shapes = _shapes if _shapes is not None else _mode_shapes(x, span_m, len(filt.coefs))
     out = np.zeros_like(a)
-    for i, (b, den) in enumerate(filt.coefs, start=1):
-        phi = np.where(on, np.sin(i * math.pi * x / span_m), 0.0)
-        out += phi * signal.lfilter(b, den, phi * force)
+    for phi, (b, den) in zip(shapes, filt.coefs):
+        out += phi * lfilter(b, den, phi * force)
     return out
+
+
+def _mode_shapes(x, span_m, n_modes):
+    """sin(i pi x / L) on the deck (0 <= x <= L), 0 elsewhere, for i = 1..n_modes."""
+    x = np.asarray(x, dtype=float)
+    on = (x >= 0.0) & (x <= span_m)
+    return tuple(np.where(on, np.sin(i * math.pi * x / span_m), 0.0) for i in range(1, n_modes + 1))
 
 
 def _whitener(mass_kg, stiffness, damping, dt):
     """The vehicle's transfer w -> a, s^2 (c s + k) / (m s^2 + c s + k), as a proper filter plus
     a final difference: white acceleration noise becomes (nearly) white again."""
-    from scipy import signal  # lazy: keeps `import estimator` light
-    b, a = signal.bilinear([damping, stiffness, 0.0], [mass_kg, damping, stiffness], 1.0 / dt)
+    b, a = _bilinear2([damping, stiffness, 0.0], [mass_kg, damping, stiffness], 1.0 / dt)
 
     def apply(v):
-        from scipy import signal  # lazy: keeps `import estimator` light
-        out = signal.lfilter(b, a, v)
+        out = lfilter(b, a, v)
         return np.gradient(out, dt)
     return apply
 
@@ -212,6 +283,88 @@ def _autocov(v, max_lag):
     f = np.fft.rfft(v, nfft)
     r = np.fft.irfft(f * np.conj(f), nfft)[:max_lag + 1]
     return r
+
+
+def _nelder_mead(func, initial_simplex, xatol, fatol, maxfev):
+    """``scipy.optimize.minimize(func, x0, method="Nelder-Mead", options={"initial_simplex": ...,
+    "xatol": ..., "fatol": ..., "maxfev": ...})``'s ``x``: the same algorithm (scipy 1.17's
+    ``_minimize_neldermead`` without bounds, not adaptive) and the same arithmetic, so the same
+    iterates; numpy only (importing scipy.optimize costs more than the search)."""
+    rho, chi, psi, sigma = 1, 2, 0.5, 0.5
+    sim = np.asarray(np.atleast_2d(initial_simplex), dtype=float).copy()
+    n = sim.shape[1]
+    if sim.shape[0] != n + 1:
+        raise ValueError("initial_simplex must have shape (N + 1, N)")
+    maxiter = math.inf
+    ncalls = [0]
+
+    class _MaxCalls(Exception):
+        pass
+
+    def f(x):
+        if ncalls[0] >= maxfev:
+            raise _MaxCalls
+        ncalls[0] += 1
+        return float(func(np.copy(x)))
+
+    fsim = np.full((n + 1,), np.inf, dtype=float)
+    try:
+        for k in range(n + 1):
+            fsim[k] = f(sim[k])
+    except _MaxCalls:
+        pass
+    finally:
+        ind = np.argsort(fsim)
+        sim = np.take(sim, ind, 0)
+        fsim = np.take(fsim, ind, 0)
+    ind = np.argsort(fsim)
+    fsim = np.take(fsim, ind, 0)
+    sim = np.take(sim, ind, 0)
+    iterations = 1
+    while ncalls[0] < maxfev and iterations < maxiter:
+        try:
+            if (np.max(np.ravel(np.abs(sim[1:] - sim[0]))) <= xatol
+                    and np.max(np.abs(fsim[0] - fsim[1:])) <= fatol):
+                break
+            xbar = np.add.reduce(sim[:-1], 0) / n
+            xr = (1 + rho) * xbar - rho * sim[-1]
+            fxr = f(xr)
+            doshrink = 0
+            if fxr < fsim[0]:
+                xe = (1 + rho * chi) * xbar - rho * chi * sim[-1]
+                fxe = f(xe)
+                if fxe < fxr:
+                    sim[-1], fsim[-1] = xe, fxe
+                else:
+                    sim[-1], fsim[-1] = xr, fxr
+            elif fxr < fsim[-2]:
+                sim[-1], fsim[-1] = xr, fxr
+            else:
+                if fxr < fsim[-1]:
+                    xc = (1 + psi * rho) * xbar - psi * rho * sim[-1]
+                    fxc = f(xc)
+                    if fxc <= fxr:
+                        sim[-1], fsim[-1] = xc, fxc
+                    else:
+                        doshrink = 1
+                else:
+                    xcc = (1 - psi) * xbar + psi * sim[-1]
+                    fxcc = f(xcc)
+                    if fxcc < fsim[-1]:
+                        sim[-1], fsim[-1] = xcc, fxcc
+                    else:
+                        doshrink = 1
+                if doshrink:
+                    for j in range(1, n + 1):
+                        sim[j] = sim[0] + sigma * (sim[j] - sim[0])
+                        fsim[j] = f(sim[j])
+            iterations += 1
+        except _MaxCalls:
+            pass
+        ind = np.argsort(fsim)
+        sim = np.take(sim, ind, 0)
+        fsim = np.take(fsim, ind, 0)
+    return sim[0]
 
 
 # ------------------------------------------------------------------------------------ result
@@ -422,9 +575,9 @@ class RobustEstimator:
         return lo + dx * np.arange(m), None
 
     def _to_grid(self, grid, maps, j, xj, v):
-        from scipy import interpolate  # lazy: keeps `import estimator` light
         if maps is not None:
             return v[maps[j]]
+        from scipy import interpolate  # lazy, and only when the passes need re-gridding
         return interpolate.make_interp_spline(xj, v, k=3)(grid)
 
     @staticmethod
@@ -445,7 +598,6 @@ class RobustEstimator:
         return groups
 
     def _estimate(self, accs, masses, fs, xs):
-        from scipy import special  # lazy: keeps `import estimator` light
         k, c = self.stiffness_N_m, self.damping_N_s_m
         n = len(accs)
         grid, maps = self._grid(xs)
@@ -504,12 +656,14 @@ class RobustEstimator:
         project = lambda v: v - Q @ (Q.T @ v)                                     # noqa: E731
         yw = project(stack(Dband))
 
+        shapes = [_mode_shapes(g_x[i], self.span_m, self.n_modes) for i in range(ng)]
+
         def regressors(f1, xi):
             cols = []
             for i in range(ng):
                 filt = _ModalFilters.build(f1, xi, self.n_modes, 1.0 / g_fs[i])
                 ci = bridge_regressor(g_acc[i], g_mass[i], g_x[i], g_fs[i], self.span_m, f1, xi,
-                                      self.n_modes, _filters=filt)
+                                      self.n_modes, _filters=filt, _shapes=shapes[i])
                 cols.append(self._to_grid(grid, g_maps, i, g_x[i], ci))
             return np.array(cols)
 
@@ -517,7 +671,13 @@ class RobustEstimator:
             """Mean regressor, band-limited group deviations and their weighted whitened rows."""
             C = regressors(f1, xi)
             cbar = (cnt[:, None] * C).sum(axis=0) / n
-            Z = np.array([B(C[i] - cbar) for i in range(ng)])
+            # the weighted deviations sum to zero and B is linear: the last group's follows
+            # from the others (one band-limiting less per evaluation of the search)
+            Z = np.empty((ng, grid.size))
+            for i in range(ng - 1):
+                Z[i] = B(C[i] - cbar)
+            Z[-1] = (-(cnt[:-1, None] * Z[:-1]).sum(axis=0) / cnt[-1] if ng > 1
+                     else B(C[-1] - cbar))
             return cbar, Z, project(stack(Z))
 
         def fit(f1, xi):
@@ -621,7 +781,7 @@ class RobustEstimator:
         sigma2 = ss / (m_rows * (n - 1))
         var_mean = sigma2 / n
         std_band = np.sqrt(var_mean + var_bridge)
-        q = float(special.ndtri(0.5 + 0.5 * self.confidence))
+        q = statistics.NormalDist().inv_cdf(0.5 + 0.5 * self.confidence)   # = scipy.special.ndtri
         return RobustEstimate(
             x=grid, roughness=rough, roughness_band=rough_band, std_band=std_band,
             lower_band=rough_band - q * std_band, upper_band=rough_band + q * std_band,
@@ -631,11 +791,12 @@ class RobustEstimator:
 
     def _search(self, fit):
         """(f1, xi, what was searched): the bridge parameters minimizing the whitened residual."""
-        from scipy import optimize  # lazy: keeps `import estimator` light
         f_fix, xi_fix = self.bridge_frequency_hz, self.bridge_damping_ratio
         if f_fix is not None and xi_fix is not None:
             return f_fix, xi_fix, "none"
         xi_lo, xi_hi = 0.002, 0.2
+        if f_fix is not None or xi_fix is not None:
+            from scipy import optimize  # lazy: only the one-parameter searches need it
         if f_fix is not None:
             grid = np.geomspace(0.005, 0.1, 7)
             best = min(grid, key=lambda z: fit(f_fix, z))
@@ -660,12 +821,9 @@ class RobustEstimator:
             if not (flo <= f <= fhi and xi_lo <= z <= xi_hi):
                 return float("inf")
             return fit(f, z)
-        res = optimize.minimize(obj, [math.log(f0), math.log(z0)], method="Nelder-Mead",
-                                options={"xatol": 1e-4, "fatol": 0.0, "maxfev": 60,
-                                         "initial_simplex": [[math.log(f0), math.log(z0)],
-                                                             [math.log(f0 * 1.03), math.log(z0)],
-                                                             [math.log(f0), math.log(z0 * 1.5)]]})
-        return float(np.exp(res.x[0])), float(np.exp(res.x[1])), "frequency+damping"
+        x = _nelder_mead(obj, [[math.log(f0), math.log(z0)], [math.log(f0 * 1.03), math.log(z0)],
+                               [math.log(f0), math.log(z0 * 1.5)]], xatol=1e-4, fatol=0.0, maxfev=60)
+        return float(np.exp(x[0])), float(np.exp(x[1])), "frequency+damping"
 
     @staticmethod
     def _sandwich(J, resid, n, m, max_lag):

@@ -1,0 +1,154 @@
+"""estimator.filters (numpy only) against scipy.signal, and robust.py's numpy replacements of
+scipy.linalg.expm, scipy.signal.bilinear and scipy.optimize's Nelder-Mead."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+signal = pytest.importorskip("scipy.signal")
+
+from estimator import filters  # noqa: E402
+from estimator import robust  # noqa: E402
+
+TOL = 1e-9
+
+
+def rel(a, b):
+    return float(np.max(np.abs(np.asarray(a) - b)) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5, 6, 8])
+@pytest.mark.parametrize("band", [(0.002, 0.04), (0.002, 0.99), (0.1, 0.3), (0.3, 0.31), (0.0008, 0.98)])
+def test_butter_bandpass_sos_equals_scipy(order, band):
+    ref = signal.butter(order, list(band), btype="bandpass", output="sos")
+    got = filters.butter_bandpass_sos(order, *band)
+    assert got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-300)
+
+
+@pytest.mark.parametrize("order", [1, 2, 4, 6])
+@pytest.mark.parametrize("band", [(0.002, 0.04), (0.1, 0.3), (0.0008, 0.98)])
+@pytest.mark.parametrize("padtype", ["odd", "even", "constant", None])
+def test_sosfiltfilt_random_data(order, band, padtype):
+    rng = np.random.default_rng(order)
+    x = rng.standard_normal(3001) + 0.3
+    sos = signal.butter(order, list(band), btype="bandpass", output="sos")
+    for padlen in (None, 900):
+        ref = signal.sosfiltfilt(sos, x, padtype=padtype, padlen=padlen)
+        assert rel(filters.sosfiltfilt(sos, x, padtype=padtype, padlen=padlen), ref) <= TOL
+
+
+def test_sosfiltfilt_axis_and_errors():
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((3, 500))
+    sos = signal.butter(4, [0.05, 0.3], btype="bandpass", output="sos")
+    assert rel(filters.sosfiltfilt(sos, x), signal.sosfiltfilt(sos, x)) <= TOL
+    assert rel(filters.sosfiltfilt(sos, x.T, axis=0), signal.sosfiltfilt(sos, x.T, axis=0)) <= TOL
+    with pytest.raises(ValueError, match="padlen"):
+        filters.sosfiltfilt(sos, x[0], padlen=500)
+
+
+@pytest.mark.parametrize("band_m", [(0.5, 10.0), (0.5, 25.0)])
+def test_the_band_limit_filters(band_m):
+    """The bands used (dx = 0.01 m, order 4) on a roughness-like (red) record."""
+    dx = 0.01
+    rng = np.random.default_rng(7)
+    y = np.cumsum(rng.standard_normal(10001)) * 1e-4
+    nyq = 0.5 / dx
+    lo, hi = 1.0 / band_m[1] / nyq, min(1.0 / band_m[0] / nyq, 0.99)
+    sos = filters.butter_bandpass_sos(4, lo, hi)
+    np.testing.assert_array_equal(sos, signal.butter(4, [lo, hi], btype="bandpass", output="sos"))
+    padlen = min(y.size - 1, int(3 * band_m[1] / dx))
+    ref = signal.sosfiltfilt(sos, y, padtype="odd", padlen=padlen)
+    assert rel(filters.sosfiltfilt(sos, y, padtype="odd", padlen=padlen), ref) <= TOL
+
+
+LFILTERS = [
+    ([1, 0.5, 0.2], [1, -1.2, 0.5]),           # complex poles
+    ([1, 0.5, 0.2], [1, -1.9, 0.9025]),        # repeated real pole
+    ([1, 2, 1], [1, -1.8, 0.8100001]),         # nearly repeated (complex)
+    ([1, 2, 1], [1, -1.8, 0.80999]),           # nearly repeated (real)
+    ([1, 2, 1], [1, 0.1, 0.001]),              # fast poles (truncated response)
+    ([1, -1, 0.5], [1, 1.5, 0.9]),             # negative real part
+    ([0.3, 0.1], [1, -0.99]),                  # first order
+    ([0.3, 0.1], [1, 0.3]),
+    ([0.3, 0.1], [1, -0.2]),
+    ([2.0], [1.0]),                            # FIR
+    ([1, 1, 1], [2, 0, 0]),
+    ([0.0, 1.0], [1, -0.5, 0.1]),
+]
+
+
+@pytest.mark.parametrize("b, a", LFILTERS)
+def test_lfilter_random_data(b, a):
+    x = np.random.default_rng(1).standard_normal(5000)
+    assert rel(filters.lfilter(b, a, x), signal.lfilter(b, a, x)) <= TOL
+
+
+@pytest.mark.parametrize("f_hz, xi, fs", [(2.0, 0.002, 1000.0), (4.0, 0.02, 500.0), (0.8, 0.2, 2000.0),
+                                          (9.0, 0.05, 100.0)])
+def test_lfilter_modal_oscillators(f_hz, xi, fs):
+    """robust._foh_oscillator's filters (modes 1-3, Rayleigh damping) on a force-like record."""
+    rng = np.random.default_rng(2)
+    x = 1e4 * (1 + 0.1 * rng.standard_normal(10001))
+    for i in (1, 2, 3):
+        w = i * i * 2 * math.pi * f_hz
+        z = xi * (4.0 / (i * i) + i * i) / 5.0
+        b, a = robust._foh_oscillator(w, z, 1.0 / fs)
+        assert rel(filters.lfilter(b, a, x), signal.lfilter(b, a, x)) <= TOL
+
+
+@pytest.mark.parametrize("m, k, c, dt", [(1000.0, 4e5, 1e4, 1e-3), (1100.0, 1e6, 2e3, 1e-4),
+                                         (500.0, 1e5, 3e4, 1e-2), (1000.0, 4e5, 1e4, 0.01 / 15)])
+def test_whitener(m, k, c, dt):
+    b1, a1 = signal.bilinear([c, k, 0.0], [m, c, k], 1.0 / dt)
+    b2, a2 = robust._bilinear2([c, k, 0.0], [m, c, k], 1.0 / dt)
+    np.testing.assert_array_equal(b2, b1)
+    np.testing.assert_array_equal(a2, a1)
+    x = np.cumsum(np.random.default_rng(4).standard_normal(10001))
+    assert rel(filters.lfilter(b2, a2, x), signal.lfilter(b1, a1, x)) <= TOL
+
+
+def test_expm_equals_scipy():
+    linalg = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        w = 2 * math.pi * rng.uniform(0.3, 60) * rng.choice([1, 4, 9])
+        z = rng.uniform(0.001, 0.5)
+        dt = 1 / rng.choice([100, 500, 1000, 2000, 5000])
+        em = np.zeros((4, 4))
+        em[0, 1], em[1, 0], em[1, 1], em[1, 2], em[2, 3] = dt, -w * w * dt, -2 * z * w * dt, dt, 1.0
+        ref = linalg.expm(em)
+        assert rel(robust._expm(em), ref) <= 1e-13
+    a = rng.standard_normal((5, 5)) * 3
+    assert rel(robust._expm(a), linalg.expm(a)) <= 1e-12
+
+
+def test_nelder_mead_equals_scipy():
+    optimize = pytest.importorskip("scipy.optimize")
+
+    def rosen(p):
+        return float((1 - p[0]) ** 2 + 20 * (p[1] - p[0] ** 2) ** 2)
+
+    def bumpy(p):
+        return float(np.sin(3 * p[0]) + (p[0] - 0.3) ** 2 + np.cos(2 * p[1]) * 0.1 + p[1] ** 2)
+
+    for func in (rosen, bumpy):
+        for maxfev in (10, 60, 400):
+            sim = [[0.1, -0.4], [0.13, -0.4], [0.1, -0.3]]
+            ref = optimize.minimize(func, sim[0], method="Nelder-Mead",
+                                    options={"xatol": 1e-4, "fatol": 0.0, "maxfev": maxfev,
+                                             "initial_simplex": sim})
+            got = robust._nelder_mead(func, sim, xatol=1e-4, fatol=0.0, maxfev=maxfev)
+            np.testing.assert_array_equal(got, ref.x)
+
+
+def test_import_estimator_loads_no_scipy_signal():
+    code = ("import sys, estimator, estimator.robust, estimator.filters; "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]))
+    assert "scipy.signal" not in out.stdout and "scipy.optimize" not in out.stdout
