@@ -18,7 +18,7 @@ both from a sampled profile (a measured or estimated one, typically the bridge s
    bisection. The standard's line (w = 2) gives the Gd(n0) that sets the class; the free fit
    gives Gd(n0) and w beside it (its Gd(n0) is extrapolated to n0 at the band's edge, so it is
    far less certain: use it to judge whether w = 2 describes the road at all).
-3. **Class.** The Table 1 interval (:func:`scenarios.roughness.iso_class_limits`) that holds the
+3. **Class.** The Table 1 interval (:func:`iso_class_limits`) that holds the
    w = 2 Gd(n0); below A's upper limit is A, above H's lower limit is H.
 
 The relative standard error of the w = 2 Gd(n0) is 1 / sqrt(bins) (mean of independent
@@ -32,11 +32,29 @@ import math
 
 import numpy as np
 
-from scenarios.roughness import ISO_CLASSES, ISO_GD_N0, iso_class_limits
-
 from .band import DEFAULT_BAND_M, check_band
 
-__all__ = ["Iso8608Fit", "classify", "displacement_psd", "class_table", "N_REF", "DEFAULT_BAND_M"]
+#: Geometric-mean Gd(n0) [m^3] of the ISO 8608 classes at n0 = 0.1 cycles/m (paper Table 1).
+ISO_GD_N0 = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
+ISO_CLASSES = tuple(ISO_GD_N0)
+
+
+def check_class(cls: str) -> str:
+    """``cls`` upper-cased if it names an ISO 8608 class A-H, else a ValueError."""
+    if not isinstance(cls, str) or cls.upper() not in ISO_GD_N0:
+        raise ValueError(f"roughness class must be one of {', '.join(ISO_CLASSES)}; got {cls!r}")
+    return cls.upper()
+
+
+def iso_class_limits(cls: str) -> tuple[float, float]:
+    """Lower and upper Gd(n0) limits [m^3] of ISO 8608 class ``cls`` (paper Table 1).
+
+    Class A has no lower limit (returned as 0).
+    """
+    gm = ISO_GD_N0[check_class(cls)]
+    return (0.0 if cls.upper() == "A" else gm / 2.0, gm * 2.0)
+
+__all__ = ["ISO_CLASSES", "ISO_GD_N0", "iso_class_limits", "check_class", "Iso8608Fit", "classify", "displacement_psd", "class_table", "N_REF", "DEFAULT_BAND_M"]
 
 #: Reference spatial frequency n0 [cycles/m] (ISO 8608, paper eq. 30).
 N_REF = 0.1

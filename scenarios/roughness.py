@@ -20,24 +20,10 @@ import numpy as np
 
 __all__ = ["Roughness", "ISO_CLASSES", "ISO_GD_N0", "iso_class_limits"]
 
-#: Geometric-mean Gd(n0) [m^3] of the ISO 8608 classes at n0 = 0.1 cycles/m (paper Table 1).
-ISO_GD_N0 = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
-ISO_CLASSES = tuple(ISO_GD_N0)
-
-
-def iso_class_limits(cls: str) -> tuple[float, float]:
-    """Lower and upper Gd(n0) limits [m^3] of ISO 8608 class ``cls`` (paper Table 1).
-
-    Class A has no lower limit (returned as 0).
-    """
-    gm = ISO_GD_N0[_check_class(cls)]
-    return (0.0 if cls == "A" else gm / 2.0, gm * 2.0)
-
-
-def _check_class(cls: str) -> str:
-    if not isinstance(cls, str) or cls.upper() not in ISO_GD_N0:
-        raise ValueError(f"roughness class must be one of {', '.join(ISO_CLASSES)}; got {cls!r}")
-    return cls.upper()
+# ISO 8608's class table (paper Table 1) lives with the classifier in the estimator package,
+# which works on measured profiles without this scenario model; the scenario model composes it.
+from estimator.iso8608 import ISO_CLASSES, ISO_GD_N0, iso_class_limits  # noqa: E402
+from estimator.iso8608 import check_class as _check_class  # noqa: E402
 
 
 def _as_finite_1d(name: str, values: Any) -> np.ndarray:
