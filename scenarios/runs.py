@@ -48,25 +48,58 @@ class Run:
     estimator: str = "paper"
 
 
-def _paper_estimate(scenario, records, **options):
+def _paper_estimate(scenario, records, integration_order=None, initial_state="known",
+                    record_start="approach", require_equal_speeds=True):
+    """The paper's estimate from the first two records.
+
+    ``initial_state="known"`` gives the estimator the true vehicle displacement and velocity at
+    the record's first sample (the paper's assumption), and, when the record does not start in
+    static equilibrium (``record_start="bridge"``), the true R there; ``"zero"`` lets it assume
+    the vehicle at rest in static equilibrium on a level road (the transient is ignored).
+    ``record_start="bridge"`` starts both records at the first sample with the wheel on the
+    bridge (x >= 0), as a measurement triggered at the joint would. With
+    ``require_equal_speeds=False`` the estimator assumes the first pass's speed for both passes
+    (a speed mismatch it does not know of).
+    """
     import estimator as est_pkg
 
+    if initial_state not in ("known", "zero"):
+        raise ValueError(f"estimator.initial_state must be 'known' or 'zero'; got {initial_state!r}")
+    if record_start not in ("approach", "bridge"):
+        raise ValueError(f"estimator.record_start must be 'approach' or 'bridge'; got {record_start!r}")
     if len(records) < 2:
         raise ValueError("the double-pass estimate needs two passes")
     p1, p2 = scenario.passes[0], scenario.passes[1]
-    if abs(p1.speed_m_s - p2.speed_m_s) > 1e-12 * p1.speed_m_s:
+    if require_equal_speeds and abs(p1.speed_m_s - p2.speed_m_s) > 1e-12 * p1.speed_m_s:
         raise ValueError(f"the paper's estimator needs equal speeds; got {p1.speed_m_s} and {p2.speed_m_s} m/s")
     m1 = scenario.vehicle.mass_kg + p1.added_mass_kg
     m2 = scenario.vehicle.mass_kg + p2.added_mass_kg
+    opts = {} if integration_order is None else {"integration_order": int(integration_order)}
     est = est_pkg.DoublePassEstimator(m1, scenario.vehicle.stiffness_N_m,
-                                      scenario.vehicle.damping_N_s_m, m2 / m1, **options)
+                                      scenario.vehicle.damping_N_s_m, m2 / m1, **opts)
     r1, r2 = records[0], records[1]
-    n = min(r1.acc.size, r2.acc.size)
-    return est.estimate(
-        r1.acc[:n], r2.acc[:n], scenario.sensor.sampling_rate_hz, p1.speed_m_s,
-        start_position_m=float(r1.x[0]),
-        initial_displacement_m=(r1.truth["vehicle_disp"][0], r2.truth["vehicle_disp"][0]),
-        initial_velocity_m_s=(r1.truth["vehicle_vel"][0], r2.truth["vehicle_vel"][0]))
+    starts = [0, 0]
+    if record_start == "bridge":
+        tol = 1e-9 * scenario.bridge.span_m
+        for j, r in enumerate((r1, r2)):
+            on = np.flatnonzero(r.x >= -tol)
+            if on.size == 0:
+                raise ValueError("record_start='bridge': the record never reaches the bridge")
+            starts[j] = int(on[0])
+    i1, i2 = starts
+    n = min(r1.acc.size - i1, r2.acc.size - i2)
+    rough0 = None
+    if initial_state == "known":
+        u0 = (r1.truth["vehicle_disp"][i1], r2.truth["vehicle_disp"][i2])
+        v0 = (r1.truth["vehicle_vel"][i1], r2.truth["vehicle_vel"][i2])
+        if i1 > 0:       # off equilibrium the estimator's default R(x0) does not hold: give it
+            rough0 = float(scenario.roughness.height(np.array([r1.x[i1]]))[0])
+    else:
+        u0 = v0 = (0.0, 0.0)
+    return est.estimate(r1.acc[i1:i1 + n], r2.acc[i2:i2 + n], scenario.sensor.sampling_rate_hz,
+                        p1.speed_m_s, start_position_m=float(r1.x[i1]),
+                        initial_displacement_m=u0, initial_velocity_m_s=v0,
+                        initial_roughness_m=rough0)
 
 
 def _robust_estimate(scenario, records, **options):

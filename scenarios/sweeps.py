@@ -449,56 +449,14 @@ def _read_with_sensor(sc, records) -> list:
 
 def estimate_pass_pair(sc, records, integration_order=None, initial_state="known",
                        record_start="approach"):
-    """The paper's estimate from the first two records, with the sweep's estimator options.
+    """The paper's estimate from the first two records, with the sweep's estimator options
+    (:func:`scenarios.runs.estimate_from_records`; a speed mismatch between the passes is not
+    known to the estimator, which assumes the first pass's speed)."""
+    from .runs import estimate_from_records
 
-    ``initial_state="known"`` gives the estimator the true vehicle displacement and velocity at
-    the record's first sample (the paper's assumption), and, when the record does not start in
-    static equilibrium (``record_start="bridge"``), the true R there; ``"zero"`` lets it assume the vehicle at
-    rest in static equilibrium on a level road (the transient is ignored). ``record_start=
-    "bridge"`` starts both records at the first sample with the wheel on the bridge (x >= 0), as
-    a measurement triggered at the joint would. The estimator assumes the first pass's speed for
-    both passes (a speed mismatch is not known to it). With the defaults this is exactly
-    :func:`scenarios.runs.estimate_from_records`.
-    """
-    import estimator
-
-    if initial_state not in ("known", "zero"):
-        raise ValueError(f"estimator.initial_state must be 'known' or 'zero'; got {initial_state!r}")
-    if record_start not in ("approach", "bridge"):
-        raise ValueError(f"estimator.record_start must be 'approach' or 'bridge'; got {record_start!r}")
-    if len(records) < 2:
-        raise ValueError("the double-pass estimate needs two passes")
-    p1, p2 = sc.passes[0], sc.passes[1]
-    m1 = sc.vehicle.mass_kg + p1.added_mass_kg
-    m2 = sc.vehicle.mass_kg + p2.added_mass_kg
-    opts = {} if integration_order is None else {"integration_order": int(integration_order)}
-    est = estimator.DoublePassEstimator(m1, sc.vehicle.stiffness_N_m, sc.vehicle.damping_N_s_m,
-                                        m2 / m1, **opts)
-    r1, r2 = records[0], records[1]
-    if record_start == "bridge":
-        tol = 1e-9 * sc.bridge.span_m
-        starts = []
-        for r in (r1, r2):
-            on = np.flatnonzero(r.x >= -tol)
-            if on.size == 0:
-                raise ValueError("record_start='bridge': the record never reaches the bridge")
-            starts.append(int(on[0]))
-    else:
-        starts = [0, 0]
-    (i1, i2) = starts
-    n = min(r1.acc.size - i1, r2.acc.size - i2)
-    rough0 = None
-    if initial_state == "known":
-        u0 = (r1.truth["vehicle_disp"][i1], r2.truth["vehicle_disp"][i2])
-        v0 = (r1.truth["vehicle_vel"][i1], r2.truth["vehicle_vel"][i2])
-        if i1 > 0:       # off equilibrium the estimator's default R(x0) does not hold: give it
-            rough0 = float(sc.roughness.height(np.array([r1.x[i1]]))[0])
-    else:
-        u0 = v0 = (0.0, 0.0)
-    return est.estimate(r1.acc[i1:i1 + n], r2.acc[i2:i2 + n], sc.sensor.sampling_rate_hz,
-                        p1.speed_m_s, start_position_m=float(r1.x[i1]),
-                        initial_displacement_m=u0, initial_velocity_m_s=v0,
-                        initial_roughness_m=rough0)
+    return estimate_from_records(sc, records, "paper", integration_order=integration_order,
+                                 initial_state=initial_state, record_start=record_start,
+                                 require_equal_speeds=False)
 
 
 _ENGINES: dict = {}
