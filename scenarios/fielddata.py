@@ -54,14 +54,13 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
-import os
 import re
-import tempfile
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from .files import write_files  # noqa: F401  (re-exported: the all-or-nothing writer)
 from .model import GRAVITY
 
 __all__ = ["PassData", "VehicleFile", "FieldJob", "ReadOptions", "UNITS", "read_pass",
@@ -795,41 +794,3 @@ def job_toml_text(vehicle_file: str, passes: list[dict], comment="") -> str:
     return head + tomli_w.dumps({"vehicle": str(vehicle_file), "passes": passes})
 
 
-def write_files(files: dict) -> list[Path]:
-    """Write several files all or nothing: every one to a temporary file beside it, then rename.
-
-    ``files`` maps a path to its content: ``str``, ``bytes``, or a callable that writes the file
-    at the temporary path it is given. If anything fails before the renames, no file is left.
-    """
-    staged, created = [], []
-    try:
-        for path, content in files.items():
-            path = Path(path)
-            missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
-            path.parent.mkdir(parents=True, exist_ok=True)
-            created += missing
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-            staged.append((tmp, path))
-            if callable(content):
-                os.close(fd)
-                content(Path(tmp))
-            else:
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(content.encode() if isinstance(content, str) else content)
-        mask = os.umask(0)
-        os.umask(mask)
-        for tmp, _ in staged:                 # mkstemp makes 0600 files; give the usual mode
-            os.chmod(tmp, 0o666 & ~mask)
-        for tmp, path in staged:
-            os.replace(tmp, path)
-    except BaseException:
-        for tmp, _ in staged:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        for d in sorted(set(created), key=lambda d: len(d.parts), reverse=True):   # folders made here
-            try:
-                d.rmdir()
-            except OSError:
-                pass
-        raise
-    return [path for _, path in staged]

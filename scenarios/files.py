@@ -10,7 +10,7 @@ from pathlib import Path
 from .model import Bridge, Pass, Physics, Scenario, Sensor, Vehicle
 from .roughness import Roughness
 
-__all__ = ["load", "save", "from_dict", "atomic_write"]
+__all__ = ["load", "save", "from_dict", "atomic_write", "write_files"]
 
 _SECTIONS = {"bridge": Bridge, "vehicle": Vehicle, "sensor": Sensor, "physics": Physics}
 
@@ -68,19 +68,44 @@ def save(scenario: Scenario, path) -> Path:
 
 def atomic_write(path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename: never half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)               # mkstemp's 0600 would hide results from others
+    return write_files({path: data})[0]
+
+
+def write_files(files: dict) -> list[Path]:
+    """Write several files all or nothing: every one to a temporary file beside it, then rename.
+
+    ``files`` maps a path to its content: ``str``, ``bytes``, or a callable that writes the file
+    at the temporary path it is given. If anything fails before the renames, no file is left.
+    """
+    staged, created = [], []
     try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-        os.replace(tmp, path)
+        for path, content in files.items():
+            path = Path(path)
+            missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
+            path.parent.mkdir(parents=True, exist_ok=True)
+            created += missing
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            staged.append((tmp, path))
+            if callable(content):
+                os.close(fd)
+                content(Path(tmp))
+            else:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(content.encode() if isinstance(content, str) else content)
+        mask = os.umask(0)
+        os.umask(mask)
+        for tmp, _ in staged:                 # mkstemp makes 0600 files; give the usual mode
+            os.chmod(tmp, 0o666 & ~mask)
+        for tmp, path in staged:
+            os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        for d in sorted(set(created), key=lambda d: len(d.parts), reverse=True):   # folders made here
+            try:
+                d.rmdir()
+            except OSError:
+                pass
         raise
-    return path
+    return [path for _, path in staged]

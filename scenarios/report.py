@@ -13,7 +13,7 @@ import numpy as np
 
 from .files import atomic_write
 
-__all__ = ["format_table", "write_json", "write_csv", "Progress", "rel_rms"]
+__all__ = ["format_table", "plain", "write_json", "write_csv", "Progress", "rel_rms"]
 
 
 def rel_rms(a, b) -> float:
@@ -47,13 +47,14 @@ def format_table(rows: list[dict], columns: list[tuple]) -> str:
     return "\n".join(out)
 
 
-def _plain(obj):
+def plain(obj):
+    """JSON-ready plain data: numpy scalars and arrays to Python, non-finite floats to None."""
     if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [plain(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
+        return plain(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         return None if not math.isfinite(float(obj)) else float(obj)
     if isinstance(obj, np.integer):
@@ -65,7 +66,7 @@ def _plain(obj):
 
 def write_json(path, data) -> None:
     """Write ``data`` as JSON (NaN as null), atomically."""
-    atomic_write(path, json.dumps(_plain(data), indent=2) + "\n")
+    atomic_write(path, json.dumps(plain(data), indent=2) + "\n")
 
 
 def write_csv(path, rows: list[dict]) -> None:
@@ -77,7 +78,7 @@ def write_csv(path, rows: list[dict]) -> None:
     writer = csv.DictWriter(buf, fieldnames=keys)
     writer.writeheader()
     for r in rows:
-        writer.writerow({k: _plain(v) for k, v in r.items()})
+        writer.writerow({k: plain(v) for k, v in r.items()})
     atomic_write(path, buf.getvalue())
 
 

@@ -430,7 +430,7 @@ def run(args) -> int:
     import json
 
     from scenarios import fielddata
-    from scenarios.report import _plain, format_table
+    from scenarios.report import format_table, plain
 
     units = {col: getattr(args, f"{col}_unit") for col in _UNIT_COLUMNS if getattr(args, f"{col}_unit")}
     names = {col: getattr(args, f"mat_{col}") for col in _UNIT_COLUMNS if getattr(args, f"mat_{col}")}
@@ -462,7 +462,7 @@ def run(args) -> int:
         outputs["rerun_rrd"] = None
         outputs["rerun_note"] = rerun_note
     data["outputs"] = outputs
-    text = json.dumps(_plain(data), indent=2) + "\n"
+    text = json.dumps(plain(data), indent=2) + "\n"
     files[out / "summary.json"] = text
     if args.json:
         files[Path(args.json)] = text

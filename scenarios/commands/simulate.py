@@ -61,7 +61,7 @@ def run(args) -> int:
     import engines
     import scenarios
     from scenarios import fielddata
-    from scenarios.report import _plain, format_table
+    from scenarios.report import format_table, plain
 
     sc = scenarios.load(args.scenario)
     eng = engines.get(args.engine)
@@ -74,7 +74,7 @@ def run(args) -> int:
              "wall_s": r.meta["wall_time_s"]} for k, (p, r) in enumerate(zip(sc.passes, records))]
     if args.json:
         import json
-        files[Path(args.json)] = json.dumps(_plain({"scenario": sc.name, "engine": eng.name,
+        files[Path(args.json)] = json.dumps(plain({"scenario": sc.name, "engine": eng.name,
                                                     "passes": rows,
                                                     "job": str(out / "job.toml")}), indent=2) + "\n"
     fielddata.write_files(files)
