@@ -224,7 +224,6 @@ class _Pole:
 
         ``g``: (..., n); ``y0``: scalar or (...) array. With a complex pole and ``out_coef`` c,
         returns Re(c v) (the real output of a conjugate pair is 2 Re(c v))."""
-        n = g.shape[-1]
         lead = g.shape[:-1]
         y0 = np.broadcast_to(np.asarray(y0), lead)
         cplx = self.cplx or np.iscomplexobj(g) or np.iscomplexobj(y0)

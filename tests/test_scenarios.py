@@ -1,6 +1,5 @@
 """Scenario model, ISO 8608 roughness, TOML files and validation."""
 
-import dataclasses
 import math
 
 import numpy as np
