@@ -4,13 +4,36 @@
 >>> sc = scenarios.paper("C", seed=1)          # paper Tables 2-3
 >>> run = scenarios.run(sc, engine="reference")
 >>> run.metrics["err2"]
+
+The names below are loaded on first use (PEP 562), so that ``import scenarios.cli`` does not
+import numpy: the ``vbi`` command sets its BLAS thread count before numpy starts.
 """
 
-from .model import GRAVITY, Bridge, Pass, Physics, Scenario, Sensor, Vehicle, paper
-from .roughness import ISO_CLASSES, ISO_GD_N0, Roughness, iso_class_limits
-from .files import from_dict, load, save
-from .runs import Run, run  # noqa: E402
+import importlib
+
+#: public name -> submodule that defines it
+_EXPORTS = {
+    "GRAVITY": "model", "Bridge": "model", "Pass": "model", "Physics": "model",
+    "Scenario": "model", "Sensor": "model", "Vehicle": "model", "paper": "model",
+    "ISO_CLASSES": "roughness", "ISO_GD_N0": "roughness", "Roughness": "roughness",
+    "iso_class_limits": "roughness",
+    "from_dict": "files", "load": "files", "save": "files",
+    "Run": "runs", "run": "runs",
+}
 
 __all__ = ["Bridge", "Vehicle", "Pass", "Sensor", "Physics", "Scenario", "Roughness", "paper",
            "run", "Run", "load", "save", "from_dict", "ISO_CLASSES", "ISO_GD_N0",
            "iso_class_limits", "GRAVITY"]
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'scenarios' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -101,12 +101,47 @@ def test_round_trip_equals_in_process_estimate(simulated, tmp_path, capsys):
     assert cons["pass_pairs"][0]["acc_correlation"] > 0.99
     assert abs(cons["pass_pairs"][0]["best_shift_m"]) < 0.005
     assert (dest / "profile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    if summary["outputs"]["rerun_rrd"] is None:                   # viz.rerun has no estimate writer
-        assert "save_estimate" in summary["outputs"]["rerun_note"]
-        assert not (dest / "estimate.rrd").exists()
-    else:
-        assert (dest / "estimate.rrd").stat().st_size > 0
+    assert summary["outputs"]["rerun_rrd"] == str(dest / "estimate.rrd")
+    _check_recording(dest / "estimate.rrd", dest, summary, records)
     assert "ISO 8608 class" in capsys.readouterr().out
+
+
+def _check_recording(rrd, dest, summary, records):
+    """The estimate's recording read back: the profile, band, passes and PSD equal the files
+    and the inputs they come from."""
+    from viz import rerun as vr
+
+    data = vr.read_recording(rrd)
+    x, rough, lower, upper = _read_profile(dest / "profile.csv")
+    prof = data["/profile/roughness"]
+    assert prof["rows"] == x.size
+    assert np.array_equal(prof["position"], np.rint(x * 1e3) * 1e-3)
+    assert np.array_equal(prof["Scalars:scalars"], rough)
+    band = np.isfinite(lower).all()
+    assert ("/profile/band_lower" in data) == band and ("/profile/band_upper" in data) == band
+    if band:
+        assert np.array_equal(data["/profile/band_lower"]["Scalars:scalars"], lower)
+        assert np.array_equal(data["/profile/band_upper"]["Scalars:scalars"], upper)
+    for k, r in enumerate(records):
+        acc = data[f"/passes/acceleration/pass_{k + 1}"]
+        assert acc["rows"] == r.t.size
+        assert np.array_equal(acc["Scalars:scalars"], r.acc)
+        assert np.allclose(acc["sim_time"], r.t - r.t[0], atol=1e-9)
+    iso = summary["iso8608"]
+    scale = float(data["/psd"]["static"]["x_scale"][0])
+    pts = np.asarray(data["/psd/estimate"]["static"]["Points2D:positions"], float).reshape(-1, 2)
+    n, gd = np.array(iso["psd"]["n_cycles_m"]), np.array(iso["psd"]["gd_m3"])
+    keep = (n > 0) & (gd > 0)
+    assert np.allclose(10 ** (pts[:, 0] / scale), n[keep], rtol=1e-5)        # float32 points
+    assert np.allclose(10 ** -pts[:, 1], gd[keep], rtol=1e-5)
+    w2 = np.asarray(data["/psd/iso_w2"]["static"]["LineStrips2D:strips"], float).reshape(-1, 2)
+    assert w2.shape == (2, 2)
+    # the w = 2 line through Gd(n0) at n0: slope -2 decades per decade
+    slope = -(w2[1, 1] - w2[0, 1]) / ((w2[1, 0] - w2[0, 0]) / scale)
+    assert slope == pytest.approx(-2.0, rel=1e-5)
+    text = data["/summary"]["static"]["TextDocument:text"][0]
+    assert f"ISO 8608 class: **{iso['class']}**" in text
+    assert data["__store__"]["application_id"] == "vbi" and data["__store__"]["blueprints"] == 1
 
 
 def test_mat_round_trip_matches_csv(simulated, tmp_path):
@@ -135,6 +170,7 @@ def test_robust_round_trip_when_available(simulated, tmp_path):
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["estimator"]["name"] == "robust" and summary["uncertainty"]["available"]
     assert summary["iso8608"]["class"] == "C"
+    _check_recording(tmp_path / "r" / "estimate.rrd", tmp_path / "r", summary, records)
 
 
 def test_command_line_passes_units_and_speed_give_the_same_estimate(simulated, tmp_path):
@@ -205,8 +241,8 @@ def _fails(d, capsys, *pieces, **kw):
 
 def test_good_small_files_run(files, capsys):
     assert _run(files) == 0
-    assert sorted(p.name for p in (files / "out").iterdir()) == ["profile.csv", "profile.png",
-                                                                  "summary.json"]
+    assert sorted(p.name for p in (files / "out").iterdir()) == ["estimate.rrd", "profile.csv",
+                                                                  "profile.png", "summary.json"]
     x, *_ = _read_profile(files / "out" / "profile.csv")
     assert x[0] == pytest.approx(0.0) and x[-1] == pytest.approx(SPAN)
 
@@ -397,3 +433,69 @@ def test_robust_requested_but_missing(files, capsys, monkeypatch):
     notes = json.loads((files / "out" / "summary.json").read_text())["estimator"]["notes"]
     assert notes and "paper" in notes[0]
     assert math.isnan(float((files / "out" / "profile.csv").read_text().splitlines()[1].split(",")[2]))
+
+
+# --------------------------------------------------------------------------------------------
+# the figure and the recording from helper processes: the same files as in this process
+
+def test_forked_outputs_equal_the_serial_ones(simulated, tmp_path):
+    """`vbi estimate` (a fresh one-thread process, so its helpers fork on Linux) and `vbi
+    estimate --serial` write the same profile, figure and summary, and recordings that Rerun's
+    own comparison finds equal."""
+    import subprocess
+    import sys
+
+    from viz import rerun as vr
+
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    dirs = {}
+    for mode in ("default", "serial"):
+        dest = tmp_path / mode
+        cmd = [sys.executable, "-m", "scenarios.cli", "estimate", "--job", str(out / "job.toml"),
+               "--out", str(dest), "--estimator", "paper"] + (["--serial"] if mode == "serial" else [])
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        dirs[mode] = dest
+    drawn = json.loads((dirs["default"] / "summary.json").read_text())["outputs"]["drawn_by"]
+    if sys.platform.startswith("linux"):
+        assert drawn == {"figure_png": "forked", "rerun_rrd": "forked"}
+    for name in ("profile.csv", "profile.png"):
+        assert (dirs["default"] / name).read_bytes() == (dirs["serial"] / name).read_bytes(), name
+    a, b = (json.loads((d / "summary.json").read_text()) for d in dirs.values())
+    for d in (a, b):
+        d.pop("outputs")
+    assert a == b
+    cmp = subprocess.run(vr.rerun_executable() + ["rrd", "compare", str(dirs["default"] / "estimate.rrd"),
+                                                  str(dirs["serial"] / "estimate.rrd")],
+                         capture_output=True, text=True, timeout=120)
+    assert cmp.returncode == 0, cmp.stdout + cmp.stderr
+
+
+def test_a_failing_helper_leaves_no_output(simulated, tmp_path):
+    """The figure fails in the (forked) helper: the command fails, names the output and the
+    helper's error, and writes nothing."""
+    import subprocess
+    import sys
+    import textwrap
+
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    dest = tmp_path / "fail"
+    script = textwrap.dedent(f"""
+        import sys
+        from scenarios.commands import estimate
+        def broken(result, title):
+            raise OSError("disk of figures is full")
+        estimate.figure_png = broken
+        from scenarios.cli import main
+        sys.exit(main(["estimate", "--job", {str(out / "job.toml")!r}, "--out", {str(dest)!r},
+                       "--estimator", "paper"]))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0
+    assert "profile.png failed (nothing was written)" in proc.stderr
+    assert "OSError: disk of figures is full" in proc.stderr
+    if sys.platform.startswith("linux"):
+        assert "in the helper process" in proc.stderr
+    assert not dest.exists()

@@ -234,3 +234,26 @@ def test_vulkan_status_names_the_missing_driver(monkeypatch):
     assert not ok and "mesa-vulkan-drivers libvulkan1" in why
     with pytest.raises(RuntimeError, match="mesa-vulkan-drivers"):
         vr.screenshot([], "unused.png")
+
+
+def test_save_estimate_rejects_bad_arguments(tmp_path):
+    x = np.linspace(0.0, 25.0, 101)
+    r = 1e-3 * np.sin(x)
+    nan = np.full_like(x, np.nan)
+    iso = {"iso8608": {"psd": {"n_cycles_m": [0.1, 0.2], "gd_m3": [1e-4, 2e-5]}, "gd_n0_m3": 1e-4,
+                       "class": "C", "class_limits_m3": [1.28e-4, 5.12e-4], "fit": {}}}
+    passes = [{"name": "p1", "t": x / 10, "x": x, "acc": r, "mass_kg": 1000.0}]
+    ok = dict(x=x, roughness=r, lower=nan, upper=nan, passes=passes, summary=iso)
+    for change, match in (({"x": x[::-1]}, "strictly increasing"),
+                          ({"roughness": r[:-1]}, "roughness must have the shape"),
+                          ({"roughness": r * np.nan}, "roughness must be finite"),
+                          ({"summary": {}}, "iso8608"),
+                          ({"passes": []}, "at least one pass"),
+                          ({"passes": [dict(passes[0], acc=r[:-1])]}, r"passes\[0\]")):
+        with pytest.raises(ValueError, match=match):
+            vr.save_estimate(tmp_path / "bad.rrd", **{**ok, **change})
+    assert not list(tmp_path.iterdir())
+    path = vr.save_estimate(tmp_path / "ok.rrd", **ok)
+    data = vr.read_recording(path)
+    assert "/profile/band_lower" not in data                  # no band: not logged
+    assert np.array_equal(data["/profile/roughness"]["Scalars:scalars"], r)

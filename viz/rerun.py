@@ -47,7 +47,8 @@ import numpy as np
 
 __all__ = ["APPLICATION_ID", "DEFAULT_EXAGGERATION", "DEFAULT_SURFACE_EXAGGERATION",
            "POSITION_UNIT_M", "SIGNALS", "save_run", "default_blueprint", "recording_id_for",
-           "position_index", "read_recording", "entity_paths", "view_command", "rerun_executable",
+           "position_index", "read_recording", "save_estimate", "estimate_blueprint",
+           "ESTIMATE_ENTITIES", "psd_plot_coordinates", "entity_paths", "view_command", "rerun_executable",
            "vulkan_status", "screenshot"]
 
 #: The application id every recording shares (so the viewer applies one blueprint to all).
@@ -111,6 +112,23 @@ def _color(k: int):
 # ---------------------------------------------------------------------------------------------
 # blueprint
 
+def _position_axis(lo: int, hi: int):
+    """A time series' x axis zoomed to [lo, hi] on the ``position`` timeline."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=lo),
+                                                 end=rrb.TimeRangeBoundary.absolute(seq=hi)))
+
+
+def _panels(lo: int, hi: int):
+    """The time panel on ``position`` with [lo, hi] selected, the side panels collapsed."""
+    import rerun.blueprint as rrb
+
+    return (rrb.TimePanel(timeline="position", time_selection=rrb.components.AbsoluteTimeRange(lo, hi),
+                          play_state="paused", state="expanded"),
+            rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
 def default_blueprint(span_m: float = 25.0, *, exaggeration: float = DEFAULT_EXAGGERATION,
                       surface_exaggeration: float = DEFAULT_SURFACE_EXAGGERATION,
                       n_passes: int = 2):
@@ -125,8 +143,7 @@ def default_blueprint(span_m: float = 25.0, *, exaggeration: float = DEFAULT_EXA
     if not (math.isfinite(span_m) and span_m > 0):
         raise ValueError(f"span_m must be a finite number > 0; got {span_m!r}")
     lo, hi = 0, int(position_index(span_m))
-    axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=lo),
-                                                 end=rrb.TimeRangeBoundary.absolute(seq=hi)))
+    axis = _position_axis(lo, hi)
     lanes = (n_passes - 1) * _LANE_SPACING_M
     eye = rrb.EyeControls3D(position=[0.5 * span_m, -lanes / 2 - 0.5 * span_m, 0.13 * span_m],
                             look_target=[0.5 * span_m, -lanes / 2, 0.0], eye_up=[0, 0, 1])
@@ -151,10 +168,7 @@ def default_blueprint(span_m: float = 25.0, *, exaggeration: float = DEFAULT_EXA
             ),
             row_shares=[5, 3, 2],
         ),
-        rrb.TimePanel(timeline="position", time_selection=rrb.components.AbsoluteTimeRange(lo, hi),
-                      play_state="paused", state="expanded"),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
+        *_panels(lo, hi),
     )
 
 
@@ -188,8 +202,6 @@ def save_run(run, path, *, exaggeration: float = DEFAULT_EXAGGERATION,
     -------
     Path
     """
-    import rerun as rr
-
     for name, value in (("exaggeration", exaggeration), ("surface_exaggeration", surface_exaggeration)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
@@ -203,15 +215,23 @@ def save_run(run, path, *, exaggeration: float = DEFAULT_EXAGGERATION,
                                       surface_exaggeration=surface_exaggeration,
                                       n_passes=len(run.records))
     rid = recording_id or recording_id_for(run)
+    return _write(path, application_id, rid, blueprint,
+                  lambda rec: _log_run(rec, run, exaggeration, surface_exaggeration))
+
+
+def _write(path: Path, application_id: str, recording_id: str, blueprint, log) -> Path:
+    """One recording at ``path``, atomically: ``log(rec)`` logs into a fresh stream."""
+    import rerun as rr
+
     # No automatic properties: they carry the wall-clock start time, which would make two
-    # recordings of the same run differ.
-    rec = rr.RecordingStream(application_id, recording_id=rid, send_properties=False)
+    # recordings of the same data differ.
+    rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
     # a fresh name beside the target (created by Rerun, so with the usual permissions), renamed
     # over it once complete: a reader never sees half a file
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
     try:
         rec.save(tmp, default_blueprint=blueprint)
-        _log_run(rec, run, exaggeration, surface_exaggeration)
+        log(rec)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, path)
@@ -456,6 +476,260 @@ def _log_roughness(rec, run) -> None:
         rec.log(entity, rr.SeriesLines(names=label, colors=[_ROUGHNESS_COLORS[name]], widths=1.5),
                 static=True)
         rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=values))
+
+
+# ---------------------------------------------------------------------------------------------
+# field estimates (``vbi estimate``)
+
+#: Entity paths of an estimate recording (``k`` = 1, 2, ... the pass number).
+ESTIMATE_ENTITIES = {
+    "/profile/roughness": "the estimated roughness R(x) [m] over the bridge, on ``position``",
+    "/profile/band_lower": "the lower end of its uncertainty band [m] (absent when there is none)",
+    "/profile/band_upper": "the upper end of its uncertainty band [m] (absent when there is none)",
+    "/passes/acceleration/pass_k": "pass k's measured acceleration [m/s²], on both timelines",
+    "/psd/estimate": "the estimate's displacement PSD Gd [m³] (points of a log-log plot, see "
+                     ":func:`psd_plot_coordinates`)",
+    "/psd/iso_w2": "the ISO 8608 fit at w = 2 (which gives the class)",
+    "/psd/free_fit": "the free fit (Gd(n0) and waviness w both fitted)",
+    "/psd/class_limit/<class>": "the upper limit of each class of the paper's Table 1",
+    "/psd/line_labels": "the lines' labels",
+    "/psd/axes": "the plot's frame and decade ticks (and their labels)",
+    "/summary": "the summary as a Markdown document (the JSON summary's main facts)",
+}
+def save_estimate(path, *, x, roughness, lower, upper, passes, summary,
+                  application_id: str = APPLICATION_ID, recording_id: str | None = None,
+                  blueprint=None) -> Path:
+    """Write a field estimate (``vbi estimate``) as one Rerun recording at ``path``, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.rrd`` file; its folder is created. Written to a temporary file and renamed.
+    x, roughness, lower, upper : array_like
+        Positions from the left support [m] and the estimated profile with its uncertainty band
+        [m] (``lower`` and ``upper`` all NaN when the estimator gives none: then not logged).
+    passes : sequence of dict
+        One per pass: ``name``, ``t`` [s] (from the pass's first sample), ``x`` [m] (the wheel's
+        position from the left support), ``acc`` [m/s²] and ``mass_kg``.
+    summary : dict
+        ``vbi estimate``'s JSON summary: its ``iso8608`` section (PSD bins, fits, Table 1) is
+        drawn, its main facts go into ``/summary`` and the recording properties.
+    application_id : str
+    recording_id : str, optional
+        Default: a digest of the data, so that the same estimate written twice gives files that
+        ``rerun rrd compare`` finds equal.
+    blueprint : rerun.blueprint.Blueprint, optional
+        Default :func:`estimate_blueprint` for the profile's extent.
+
+    Returns
+    -------
+    Path
+
+    Layout: see :data:`ESTIMATE_ENTITIES`. Timelines: ``position`` (millimetres, as in
+    :func:`save_run`) and ``sim_time`` (the passes' own time). The PSD is static: a log-log
+    plot drawn in a 2D view (Rerun's plots have linear axes only), whose x scale is logged as
+    ``/psd``'s ``x_scale``.
+    """
+    import hashlib
+
+    x = np.asarray(x, dtype=float)
+    cols = {"roughness": np.asarray(roughness, dtype=float), "lower": np.asarray(lower, dtype=float),
+            "upper": np.asarray(upper, dtype=float)}
+    if x.ndim != 1 or x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
+        raise ValueError("x must be a finite, strictly increasing 1-D array of at least 2 positions")
+    for name, v in cols.items():
+        if v.shape != x.shape:
+            raise ValueError(f"{name} must have the shape of x {x.shape}; got {v.shape}")
+    if not np.all(np.isfinite(cols["roughness"])):
+        raise ValueError("roughness must be finite")
+    iso = summary.get("iso8608") if isinstance(summary, dict) else None
+    if not isinstance(iso, dict) or "psd" not in iso:
+        raise ValueError("summary must be vbi estimate's summary, with its iso8608 section")
+    if not passes:
+        raise ValueError("passes must hold at least one pass")
+    checked = []
+    for k, p in enumerate(passes):
+        t, px, acc = (np.asarray(p[key], dtype=float) for key in ("t", "x", "acc"))
+        if not (t.shape == px.shape == acc.shape and t.ndim == 1):
+            raise ValueError(f"passes[{k}]: t, x and acc must be 1-D arrays of one length")
+        checked.append({"name": str(p.get("name", _pass_name(k))), "t": t, "x": px, "acc": acc,
+                        "mass_kg": float(p["mass_kg"])})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if blueprint is None:
+        blueprint = estimate_blueprint(float(x[0]), float(x[-1]), n_passes=len(checked))
+    if recording_id is None:
+        h = hashlib.sha256()
+        for v in (x, *cols.values(), *(p[key] for p in checked for key in ("t", "x", "acc"))):
+            h.update(np.ascontiguousarray(v).tobytes())
+        h.update(json.dumps(_jsonable(summary), sort_keys=True).encode())
+        recording_id = f"estimate-{h.hexdigest()[:16]}"
+    return _write(path, application_id, recording_id, blueprint,
+                  lambda rec: _log_estimate(rec, x, cols, checked, summary))
+
+
+def estimate_blueprint(x_start_m: float = 0.0, x_end_m: float = 25.0, *, n_passes: int = 2):
+    """The layout of an estimate recording: the profile (and band) on top, the passes'
+    accelerations and the PSD with the ISO 8608 lines below, the summary at the bottom; the time
+    panel on ``position`` over the profile's extent."""
+    import rerun.blueprint as rrb
+
+    if not (math.isfinite(x_start_m) and math.isfinite(x_end_m) and x_end_m > x_start_m):
+        raise ValueError(f"need finite x_start_m < x_end_m; got {x_start_m!r}, {x_end_m!r}")
+    lo, hi = int(position_index(x_start_m)), int(position_index(x_end_m))
+    axis = _position_axis(lo, hi)
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin="/profile", name="estimated roughness R [m] (and band)",
+                               axis_x=axis),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(origin="/passes/acceleration",
+                                   name=f"measured accelerations, {n_passes} passes [m/s²]",
+                                   axis_x=axis),
+                rrb.Spatial2DView(origin="/psd", name="displacement PSD Gd(n), log-log: estimate, "
+                                                      "ISO 8608 fits, class limits (paper Table 1)"),
+            ),
+            rrb.TextDocumentView(origin="/summary", name="summary"),
+            row_shares=[3, 3, 2],
+        ),
+        *_panels(lo, hi),
+    )
+
+
+def _log_estimate(rec, x, cols, passes, summary) -> None:
+    import rerun as rr
+
+    iso = summary["iso8608"]
+    est = summary.get("estimator", {}) if isinstance(summary.get("estimator"), dict) else {}
+    rec.send_recording_name(f"estimate · {est.get('name', '?')} estimator · class {iso.get('class')}")
+    rec.send_property("vbi", rr.AnyValues(
+        command="vbi estimate", estimator=str(est.get("name")), iso_class=str(iso.get("class")),
+        gd_n0_m3=float(iso.get("gd_n0_m3", float("nan"))),
+        waviness=float(iso.get("fit", {}).get("waviness", float("nan"))),
+        band_m=json.dumps(_jsonable(summary.get("band_m"))), position_unit="mm"))
+    pos = [rr.TimeColumn("position", sequence=position_index(x))]
+    for name, label, color in (("band_lower", "band: lower", (150, 150, 150)),
+                               ("band_upper", "band: upper", (150, 150, 150)),
+                               ("roughness", "estimated R", (214, 39, 40))):
+        values = cols[name.replace("band_", "")]
+        if not np.all(np.isfinite(values)):
+            continue                                  # no band
+        entity = f"/profile/{name}"
+        rec.log(entity, rr.SeriesLines(names=label, colors=[color], widths=2.0 if name == "roughness" else 1.0),
+                static=True)
+        rec.send_columns(entity, indexes=pos, columns=rr.Scalars.columns(scalars=values))
+    for k, p in enumerate(passes):
+        entity = f"/passes/acceleration/{_pass_name(k)}"
+        rec.log(entity, rr.SeriesLines(names=f"pass {k + 1}: {p['name']} ({p['mass_kg']:g} kg)",
+                                       colors=[_color(k)], widths=1.0), static=True)
+        rec.send_columns(entity, indexes=_indexes(p["t"], p["x"]),
+                         columns=rr.Scalars.columns(scalars=p["acc"]))
+    _log_psd(rec, iso)
+    rec.log("/summary", rr.TextDocument(_estimate_markdown(summary), media_type=rr.MediaType.MARKDOWN),
+            static=True)
+
+
+def psd_plot_coordinates(n, gd, x_scale: float) -> np.ndarray:
+    """Points of the ``/psd`` log-log plot: (x_scale log10 n, -log10 Gd) (Rerun's 2D views
+    have y pointing down, so larger Gd is higher up; one unit of y is a decade of Gd)."""
+    n = np.asarray(n, dtype=float)
+    gd = np.asarray(gd, dtype=float)
+    return np.column_stack([x_scale * np.log10(n), -np.log10(gd)]).astype(np.float32)
+
+
+def _log_psd(rec, iso) -> None:
+    """The estimate's PSD with the ISO 8608 lines, as a log-log plot drawn in a 2D view (its
+    own axes, decade ticks and labels): Rerun's time-series plots have linear axes only."""
+    import rerun as rr
+
+    n = np.asarray(iso["psd"]["n_cycles_m"], dtype=float)
+    gd = np.asarray(iso["psd"]["gd_m3"], dtype=float)
+    keep = (n > 0) & (gd > 0) & np.isfinite(n) & np.isfinite(gd)
+    if keep.sum() < 2:
+        return
+    n, gd = n[keep], gd[keep]
+    n_ref = float(iso.get("n_ref_cycles_m", 0.1))
+    ends = np.array([n.min(), n.max()])
+    lines = [("iso_w2", f"w = 2 fit: class {iso.get('class')}", float(iso["gd_n0_m3"]), 2.0,
+              (31, 119, 180))]
+    fit = iso.get("fit", {})
+    if all(isinstance(fit.get(key), (int, float)) and math.isfinite(fit[key])
+           for key in ("gd_n0_m3", "waviness")) and fit["gd_n0_m3"] > 0:
+        lines.append(("free_fit", f"free fit, w = {fit['waviness']:.2f}", float(fit["gd_n0_m3"]),
+                      float(fit["waviness"]), (255, 127, 14)))
+    for row in iso.get("table1_m3", []) or []:
+        hi = row.get("upper_m3") if isinstance(row, dict) else None
+        if isinstance(hi, (int, float)) and math.isfinite(hi) and hi > 0:
+            lines.append((f"class_limit/{row['class']}", f"{row['class']}/{chr(ord(row['class']) + 1)}",
+                          float(hi), 2.0, (110, 110, 110)))
+    x_dec = np.log10(ends)
+    y_lo, y_hi = math.floor(np.log10(gd).min()), math.ceil(np.log10(gd).max())
+    x_scale = 2.0 * max(1, y_hi - y_lo) / max(1e-9, float(x_dec[1] - x_dec[0]))
+    x_lo, x_hi = (float(v) for v in x_scale * x_dec)
+    rec.log("/psd", rr.AnyValues(x_scale=x_scale), static=True)
+    rec.log("/psd/estimate", rr.Points2D(psd_plot_coordinates(n, gd, x_scale), radii=-3.0,
+                                         colors=[(230, 230, 230)]), static=True)
+    label_pos, label_text, label_color = [], [], []
+    for name, label, g0, w, color in lines:
+        g = g0 * (ends / n_ref) ** -w
+        if name.startswith("class_limit") and not (y_lo <= np.log10(g).max() and np.log10(g).min() <= y_hi):
+            continue                                       # off the plot
+        pts = psd_plot_coordinates(ends, g, x_scale)
+        pts[:, 1] = np.clip(pts[:, 1], -y_hi, -y_lo)
+        rec.log(f"/psd/{name}", rr.LineStrips2D([pts], colors=[color],
+                                                radii=-1.5 if name.startswith("class") else -2.5),
+                static=True)
+        if name.startswith("class"):                       # at the right end, outside the frame
+            label_pos.append([x_hi + 0.3, pts[1, 1]])
+        else:                                              # stacked above the frame
+            label_pos.append([0.5 * (x_lo + x_hi), -y_hi - 0.35 * (len(label_pos) + 1)])
+        label_text.append(label)
+        label_color.append(color)
+    if label_pos:
+        rec.log("/psd/line_labels", rr.Points2D(np.asarray(label_pos, np.float32), labels=label_text,
+                                                colors=label_color, radii=0.0), static=True)
+    # axes: a frame, decade ticks and their labels
+    frame = np.array([[x_lo, -y_lo], [x_hi, -y_lo], [x_hi, -y_hi], [x_lo, -y_hi], [x_lo, -y_lo]],
+                     np.float32)
+    xticks = [d for d in range(math.floor(x_dec[0]), math.ceil(x_dec[1]) + 1)
+              for d in [d] if x_dec[0] - 1e-9 <= d <= x_dec[1] + 1e-9]
+    xticks = sorted(set(xticks) | {float(round(x_dec[0], 2)), float(round(x_dec[1], 2))})
+    tick = 0.08
+    strips = [frame] + [np.array([[x_scale * d, -y_lo], [x_scale * d, -y_lo + tick]], np.float32)
+                        for d in xticks] + \
+             [np.array([[x_lo, -d], [x_lo + tick, -d]], np.float32) for d in range(y_lo, y_hi + 1)]
+    rec.log("/psd/axes", rr.LineStrips2D(strips, colors=[(160, 160, 160)], radii=-1.0), static=True)
+    labels = [f"n = {10 ** d:.3g}" for d in xticks] + [f"1e{d} m³" for d in range(y_lo, y_hi + 1)]
+    pos = [[x_scale * d, -y_lo + 0.25] for d in xticks] + \
+          [[x_lo - 0.5, -d] for d in range(y_lo, y_hi + 1)]
+    rec.log("/psd/axes/labels", rr.Points2D(np.asarray(pos, np.float32), labels=labels, radii=0.0,
+                                            colors=[(200, 200, 200)]), static=True)
+
+
+def _estimate_markdown(summary: dict) -> str:
+    iso = summary["iso8608"]
+    est = summary.get("estimator", {})
+    fit = iso.get("fit", {})
+    band = summary.get("band_m", [float("nan")] * 2)
+    lines = ["# vbi estimate", "",
+             f"* estimator: **{est.get('name')}** ({est.get('implementation', '')})",
+             f"* band: {band[0]:g} - {band[1]:g} m",
+             f"* ISO 8608 class: **{iso.get('class')}**, Gd(n0) = {1e6 * iso['gd_n0_m3']:.4g}e-6 m³ "
+             f"at w = 2 (class limits {1e6 * iso['class_limits_m3'][0]:g} - "
+             f"{1e6 * iso['class_limits_m3'][1]:g}e-6 m³)",
+             f"* free fit: Gd(n0) = {1e6 * fit.get('gd_n0_m3', float('nan')):.4g}e-6 m³, "
+             f"w = {fit.get('waviness', float('nan')):.3f}", "", "## passes", ""]
+    for k, p in enumerate(summary.get("passes", [])):
+        lines.append(f"{k + 1}. {p.get('file', '?')}: {p.get('mass_kg', float('nan')):g} kg, "
+                     f"{p.get('samples', '?')} samples at {p.get('sampling_rate_hz', float('nan')):g} Hz")
+    cons = {k: v for k, v in summary.get("consistency", {}).items() if k != "pass_pairs"}
+    lines += ["", "## consistency (no truth needed)", "", "```json",
+              json.dumps(_jsonable(cons), indent=1, sort_keys=True),
+              json.dumps(_jsonable(summary.get("consistency", {}).get("pass_pairs", [])), indent=1),
+              "```"]
+    if summary.get("warnings"):
+        lines += ["", "## warnings", ""] + [f"* {w}" for w in summary["warnings"]]
+    return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -21,8 +21,12 @@ Outputs in ``--out`` (all written at the end, all or nothing):
   lines and the class limits;
 * ``summary.json``: inputs, estimator, band, the truth-free pass-to-pass consistency metrics,
   the ISO 8608 class (:mod:`estimator.iso8608`), and what was not available;
-* ``estimate.rrd``: a Rerun recording, when ``viz.rerun`` offers ``save_estimate`` (otherwise
-  the summary says why there is none).
+* ``estimate.rrd``: a Rerun recording (``viz.rerun.save_estimate``): the profile and its band,
+  the passes' accelerations, the PSD with the ISO 8608 lines, the summary.
+
+The figure and the recording are made in helper processes (:mod:`scenarios.forked`) that import
+matplotlib and Rerun while the estimate is computed (``--serial``: in this process; the same
+bytes either way).
 """
 
 from __future__ import annotations
@@ -66,6 +70,10 @@ def add_arguments(p):
     p.add_argument("--json", metavar="PATH", help="also write the summary here")
     p.add_argument("--no-figure", action="store_true", help="skip profile.png")
     p.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
+    p.add_argument("--serial", action="store_true",
+                   help="draw the figure and write the recording in this process (by default, on "
+                        "Linux, helper processes import matplotlib and Rerun while the estimate is "
+                        "computed; the files are the same)")
 
 
 @dataclasses.dataclass
@@ -375,23 +383,51 @@ def figure_png(result: FieldEstimate, title: str) -> bytes:
     return buf.getvalue()
 
 
-def _rerun_writer(result: FieldEstimate, job, summary: dict):
-    """A function that writes the recording at a given path, or (None, why not).
+def _prepare_figure() -> None:
+    """The figure helper's head start: matplotlib's imports and its font cache (a throwaway
+    figure with text, drawn once)."""
+    import io
 
-    Calls ``viz.rerun.save_estimate(path, *, x, roughness, lower, upper, passes, summary)`` with
-    ``passes`` a list of dicts (``name``, ``t``, ``x``, ``acc``, ``mass_kg``) when it exists."""
-    try:
-        from viz import rerun as vr
-    except ImportError as exc:
-        return None, f"viz.rerun does not import ({exc}): no recording written"
-    fn = getattr(vr, "save_estimate", None)
-    if fn is None:
-        return None, ("viz.rerun offers no save_estimate(...) (save_run needs a simulated run with "
-                      "its truth channels): no recording written")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    import matplotlib.ticker  # noqa: F401
+
+    fig = Figure(figsize=(1, 1))
+    FigureCanvasAgg(fig)
+    fig.text(0.5, 0.5, "x [m] ³")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+
+
+def _draw_figure(payload) -> bytes:
+    result, title = payload
+    return figure_png(result, title)
+
+
+def _prepare_recording() -> None:
+    """The recording helper's head start: Rerun's imports."""
+    import rerun  # noqa: F401
+    import rerun.blueprint  # noqa: F401
+
+    import viz.rerun  # noqa: F401
+
+
+def _recording_bytes(kwargs) -> bytes:
+    """``viz.rerun.save_estimate(**kwargs)`` into a private temporary folder, as bytes (the
+    command writes every output itself, all or nothing)."""
+    import tempfile
+
+    from viz import rerun as vr
+
+    with tempfile.TemporaryDirectory(prefix="vbi-estimate-") as tmp:
+        return vr.save_estimate(Path(tmp) / "estimate.rrd", **kwargs).read_bytes()
+
+
+def recording_arguments(result: FieldEstimate, job, summary: dict) -> dict:
+    """The keyword arguments of ``viz.rerun.save_estimate`` for an estimate."""
     passes = [{"name": Path(p.source).name, "t": p.t - p.t[0], "x": p.x, "acc": p.acc,
                "mass_kg": p.mass_kg} for p in job.passes]
-    return (lambda path: fn(path, x=result.x, roughness=result.roughness, lower=result.lower,
-                            upper=result.upper, passes=passes, summary=summary)), ""
+    return {"x": result.x, "roughness": result.roughness, "lower": result.lower,
+            "upper": result.upper, "passes": passes, "summary": summary}
 
 
 def summary(job, result: FieldEstimate) -> dict:
@@ -430,6 +466,7 @@ def run(args) -> int:
     import json
 
     from scenarios import fielddata
+    from scenarios.forked import Helper, HelperError
     from scenarios.report import format_table, plain
 
     units = {col: getattr(args, f"{col}_unit") for col in _UNIT_COLUMNS if getattr(args, f"{col}_unit")}
@@ -440,27 +477,38 @@ def run(args) -> int:
                          added_masses_kg=args.added_mass, speed_m_s=args.speed, band_m=args.band,
                          options=options)
     band = job.band_m
-    result = estimate(job, args.estimator)
-    data = summary(job, result)
-
     out = Path(args.out)
-    files = {out / "profile.csv": profile_csv_text(result)}
-    outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json")}
-    if not args.no_figure:
-        title = (f"Estimated roughness ({result.estimator['name']} estimator), ISO 8608 class "
-                 f"{result.iso.roughness_class}")
-        files[out / "profile.png"] = figure_png(result, title)
-        outputs["figure_png"] = str(out / "profile.png")
-    rerun_note = "skipped (--no-rerun)"
-    writer = None
-    if not args.no_rerun:
-        writer, rerun_note = _rerun_writer(result, job, data)
-    if writer is not None:
-        files[out / "estimate.rrd"] = writer
-        outputs["rerun_rrd"] = str(out / "estimate.rrd")
-    else:
-        outputs["rerun_rrd"] = None
-        outputs["rerun_note"] = rerun_note
+    files = {out / "profile.csv": None}
+    outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json"),
+               "figure_png": None if args.no_figure else str(out / "profile.png"),
+               "rerun_rrd": None if args.no_rerun else str(out / "estimate.rrd")}
+    helpers = {}
+    try:
+        # the figure's and the recording's imports (~0.3 s each) run in helper processes
+        # while the estimate is computed (see scenarios.forked; --serial: all in this process)
+        if not args.no_figure:
+            helpers["figure_png"] = Helper(_prepare_figure, _draw_figure, parallel=not args.serial)
+        if not args.no_rerun:
+            helpers["rerun_rrd"] = Helper(_prepare_recording, _recording_bytes,
+                                          parallel=not args.serial)
+        result = estimate(job, args.estimator)
+        data = summary(job, result)
+        files[out / "profile.csv"] = profile_csv_text(result)
+        if "figure_png" in helpers:
+            title = (f"Estimated roughness ({result.estimator['name']} estimator), ISO 8608 class "
+                     f"{result.iso.roughness_class}")
+            helpers["figure_png"].submit((result, title))
+        if "rerun_rrd" in helpers:
+            helpers["rerun_rrd"].submit(recording_arguments(result, job, data))
+        for key, helper in helpers.items():
+            try:
+                files[Path(outputs[key])] = helper.result()
+            except HelperError as exc:
+                raise HelperError(f"making {outputs[key]} failed (nothing was written): {exc}") from None
+    finally:
+        for helper in helpers.values():
+            helper.cancel()
+    outputs["drawn_by"] = {key: h.mode for key, h in helpers.items()}
     data["outputs"] = outputs
     text = json.dumps(plain(data), indent=2) + "\n"
     files[out / "summary.json"] = text
@@ -493,6 +541,4 @@ def run(args) -> int:
     if iso.note:
         print(f"note: {iso.note}")
     print("wrote " + ", ".join(str(p) for p in files))
-    if writer is None:
-        print(f"Rerun recording: {rerun_note}")
     return 0
