@@ -14,6 +14,7 @@ def add_arguments(p):
     p.add_argument("--repeats", type=int, default=7, help="repeats per figure (default 7)")
     p.add_argument("--engine", action="append", help="engines to time (default: all available)")
     p.add_argument("--skip-reproduce", action="store_true", help="do not time `vbi reproduce`")
+    p.add_argument("--skip-estimate", action="store_true", help="do not time `vbi estimate`")
     p.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
 
 
@@ -25,6 +26,37 @@ def _median_time(fn, repeats):
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def _estimate_rows(repeats) -> list[dict]:
+    """`vbi estimate` on two 10,001-sample passes (the paper's class C case with a 70 m approach,
+    written by `vbi simulate`), start-up included, as a user runs it: the default outputs, then
+    in one process (--serial), then the estimate alone."""
+    import dataclasses
+
+    import scenarios
+    from scenarios.cli import main
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = dataclasses.replace(scenarios.paper("C", seed=1), approach_length_m=70.0)
+        scenarios.save(sc, os.path.join(tmp, "sc.toml"))
+        passes = os.path.join(tmp, "passes")
+        with open(os.devnull, "w") as devnull:
+            import contextlib
+            with contextlib.redirect_stdout(devnull):
+                main(["simulate", os.path.join(tmp, "sc.toml"), "--out", passes])
+        base = [sys.executable, "-m", "scenarios.cli", "estimate", "--job",
+                os.path.join(passes, "job.toml"), "--out", os.path.join(tmp, "out")]
+        for label, extra, target in (
+                ("vbi estimate, two 10,001-sample passes (robust; CSV, PNG, Rerun, JSON)", [], 1.0),
+                ("  the same with --serial (figure and recording in one process)", ["--serial"], None),
+                ("  the same with --no-figure --no-rerun", ["--no-figure", "--no-rerun"], None)):
+            def once():
+                subprocess.run(base + extra, check=True, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+            rows.append({"figure": label, "seconds": _median_time(once, repeats), "target_s": target})
+    return rows
 
 
 def run(args) -> int:
@@ -67,6 +99,8 @@ def run(args) -> int:
             t_rep = _median_time(once, max(1, min(args.repeats, 3)))
         rows.append({"figure": "vbi reproduce --engine reference (with figures)", "seconds": t_rep,
                      "target_s": 10.0})
+    if not args.skip_estimate:
+        rows += _estimate_rows(max(1, min(args.repeats, 5)))
     for row in rows:
         if row.get("target_s"):
             row["verdict"] = "ok" if row["seconds"] <= row["target_s"] else "SLOW"
