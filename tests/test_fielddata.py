@@ -141,7 +141,7 @@ def _check_recording(rrd, dest, summary, records):
     assert slope == pytest.approx(-2.0, rel=1e-5)
     text = data["/summary"]["static"]["TextDocument:text"][0]
     assert f"ISO 8608 class: **{iso['class']}**" in text
-    assert data["__store__"]["application_id"] == "vbi" and data["__store__"]["blueprints"] == 1
+    assert data["__store__"]["application_id"] == vr.ESTIMATE_APPLICATION_ID and data["__store__"]["blueprints"] == 1
 
 
 def test_mat_round_trip_matches_csv(simulated, tmp_path):

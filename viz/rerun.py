@@ -1,4 +1,5 @@
 """Rerun recordings of runs: one ``.rrd`` file per engine run, one application id, one blueprint.
+Field estimates (``vbi estimate``) have a recording of their own: :func:`save_estimate`.
 
 ``save_run(run, path)`` writes everything a run holds (both passes, every channel, the scene, the
 estimated against the true roughness, the parameters and metrics) so that ``rerun a.rrd b.rrd``
@@ -48,11 +49,14 @@ import numpy as np
 __all__ = ["APPLICATION_ID", "DEFAULT_EXAGGERATION", "DEFAULT_SURFACE_EXAGGERATION",
            "POSITION_UNIT_M", "SIGNALS", "save_run", "default_blueprint", "recording_id_for",
            "position_index", "read_recording", "save_estimate", "estimate_blueprint",
-           "ESTIMATE_ENTITIES", "psd_plot_coordinates", "entity_paths", "view_command", "rerun_executable",
-           "vulkan_status", "screenshot"]
+           "ESTIMATE_ENTITIES", "ESTIMATE_APPLICATION_ID", "psd_plot_coordinates", "entity_paths",
+           "view_command", "rerun_executable", "vulkan_status", "screenshot"]
 
 #: The application id every recording shares (so the viewer applies one blueprint to all).
 APPLICATION_ID = "vbi"
+#: The application id of field estimates (``vbi estimate``): their own layout, so that opening
+#: them beside simulated runs does not replace the runs' blueprint.
+ESTIMATE_APPLICATION_ID = "vbi_estimate"
 #: Vertical scale of the beam's deflection in the 3D scene.
 DEFAULT_EXAGGERATION = 300.0
 #: Vertical scale of the roughness and of the suspension's stroke in the 3D scene.
@@ -497,7 +501,7 @@ ESTIMATE_ENTITIES = {
     "/summary": "the summary as a Markdown document (the JSON summary's main facts)",
 }
 def save_estimate(path, *, x, roughness, lower, upper, passes, summary,
-                  application_id: str = APPLICATION_ID, recording_id: str | None = None,
+                  application_id: str = ESTIMATE_APPLICATION_ID, recording_id: str | None = None,
                   blueprint=None) -> Path:
     """Write a field estimate (``vbi estimate``) as one Rerun recording at ``path``, atomically.
 
