@@ -26,7 +26,14 @@ __all__ = ["Bridge", "Vehicle", "Pass", "Sensor", "Physics", "Scenario", "Roughn
            "iso_class_limits", "GRAVITY"]
 
 
+#: submodules reachable as attributes (``scenarios.runs.estimate_from_records``) without an import
+_SUBMODULES = ("model", "roughness", "files", "runs", "report", "sensors", "sweeps", "studies",
+               "fielddata", "forked", "cli")
+
+
 def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'scenarios' has no attribute {name!r}")
