@@ -19,7 +19,9 @@ first-order recurrence per pole), where partial fractions would cancel. A first-
 is evaluated in blocks by scaled cumulative sums (within a block v_(b+i) = p^i (p v_(b-1) +
 sum_(k<=i) p^-k u_(b+k))), the block length keeping |p|^-k below e^40; the carries from block to
 block are a short scalar loop over the blocks. Very fast poles (|p| < e^-2.5) use the truncated
-impulse response instead (its tail is below e^-40 of the leading term).
+impulse response instead (its tail is below e^-40 of the leading term). The large temporaries
+(the complex sums, the padded record and the sections' outputs in :func:`sosfiltfilt`) are
+per-thread work arrays reused from call to call; results are always new arrays.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from __future__ import annotations
 import cmath
 import functools
 import math
+import threading
 
 import numpy as np
 
@@ -180,11 +183,15 @@ def _zpk2sos_nearest(z, p, k):
 
 # ------------------------------------------------------------------- first-order recurrences
 class _Pole:
-    """Precomputed powers for v_n = p v_(n-1) + g_n along the last axis (p real or complex)."""
+    """coef * v for v_n = p v_(n-1) + g_n along the last axis (p real or complex), with the power
+    tables of the block evaluation precomputed per block length.
 
-    def __init__(self, p):
+    ``coef`` is the fixed output coefficient (2 c of a partial fraction, 1 in a cascade)."""
+
+    def __init__(self, p, coef=1.0):
         self.p = complex(p) if isinstance(p, complex) or np.iscomplexobj(p) else float(p)
         self.cplx = isinstance(self.p, complex)
+        self.coef = coef
         r = abs(self.p)
         if r >= 1.0:
             raise ValueError(f"unstable or marginal pole {p!r} (|p| >= 1)")
@@ -192,88 +199,100 @@ class _Pole:
         self._blocks = {}
 
     def block(self, n):
-        """Block length, p^i and p^-i (i < L), and p^L for records of n samples."""
-        L = n if self.log_r == 0 else int(min(n, _LOG_RANGE / self.log_r + 1))
-        L = max(L, 1)
+        """(L, nb, p^-i, coef p^i, p^(L-1), p^L) for records of n samples: the block length L, the
+        number of blocks nb = ceil(n / L) and the tables (i < L)."""
+        L = max(1, int(min(n, _LOG_RANGE / self.log_r + 1)))
         got = self._blocks.get(L)
         if got is None:
-            # p^i = p^(K j) p^m (i = K j + m): two short exponentials and an outer product
-            K = max(1, int(math.isqrt(L)))
-            J = -(-L // K)
-            m = np.arange(K)
-            j = np.arange(J) * K
-            if self.cplx:
-                lp = cmath.log(self.p)
-                up = np.multiply.outer(np.exp(lp * j), np.exp(lp * m)).ravel()[:L]
-                down = np.multiply.outer(np.exp(-lp * j), np.exp(-lp * m)).ravel()[:L]
-                pL = cmath.exp(lp * L)
-            else:
-                sgn = -1.0 if self.p < 0 else 1.0
-                lr = self.log_r
-                up = np.multiply.outer(np.exp(-lr * j) * sgn ** (j % 2),
-                                       np.exp(-lr * m) * sgn ** (m % 2)).ravel()[:L]
-                down = np.multiply.outer(np.exp(lr * j) * sgn ** (j % 2),
-                                         np.exp(lr * m) * sgn ** (m % 2)).ravel()[:L]
-                pL = math.exp(-lr * L) * sgn ** (L % 2)
-            got = (L, up, down, pL)
-            self._blocks[L] = got
-        return got
+            got = self._blocks[L] = self._powers(L)
+        return (L, -(-n // L)) + got
 
-    def run(self, g, y0, out_coef=1.0, real=True):
-        """out_coef * v for v_n = p v_(n-1) + g_n, v_(-1) = y0 (its real part if ``real``).
+    def _powers(self, L):
+        """p^-i and coef p^i for i < L, p^(L-1) and p^L."""
+        # p^i = p^(K j) p^m (i = K j + m): two short exponentials and an outer product
+        K = max(1, int(math.isqrt(L)))
+        J = -(-L // K)
+        m = np.arange(K)
+        j = np.arange(J) * K
+        if self.cplx:
+            lp = cmath.log(self.p)
+            down = np.multiply.outer(np.exp(-lp * j), np.exp(-lp * m)).ravel()[:L]
+            upc = np.multiply.outer(self.coef * np.exp(lp * j), np.exp(lp * m)).ravel()[:L]
+            return down, upc, cmath.exp(lp * (L - 1)), cmath.exp(lp * L)
+        sgn = -1.0 if self.p < 0 else 1.0
+        lr = self.log_r
+        sj, sm = sgn ** (j % 2), sgn ** (m % 2)
+        down = np.multiply.outer(np.exp(lr * j) * sj, np.exp(lr * m) * sm).ravel()[:L]
+        upc = np.multiply.outer(self.coef * np.exp(-lr * j) * sj, np.exp(-lr * m) * sm).ravel()[:L]
+        return (down, upc, math.exp(-lr * (L - 1)) * sgn ** ((L - 1) % 2),
+                math.exp(-lr * L) * sgn ** (L % 2))
 
-        ``g``: (..., n); ``y0``: scalar or (...) array. With a complex pole and ``out_coef`` c,
-        returns Re(c v) (the real output of a conjugate pair is 2 Re(c v))."""
-        lead = g.shape[:-1]
-        y0 = np.broadcast_to(np.asarray(y0), lead)
-        cplx = self.cplx or np.iscomplexobj(g) or np.iscomplexobj(y0)
+    def run(self, g, y0=None, real=True, add_to=None):
+        """coef * v for v_n = p v_(n-1) + g_n, v_(-1) = y0 (its real part if ``real``).
+
+        ``g``: (..., n) array; ``y0``: None (zero state), a scalar or a (...) array. With a
+        complex pole and coef = 2 c, the real part is the output of the conjugate pair. With
+        ``add_to`` (an array of g's shape) the result is added to it in place and it is returned
+        (no new array); otherwise a new array is returned."""
+        cplx = self.cplx or g.dtype.kind == "c" or (y0 is not None and np.iscomplexobj(y0))
+        dt = complex if cplx else float
+        scratch = False
         if self.p == 0:
-            v = out_coef * g
+            v = self.coef * g
         elif self.log_r > _LOG_RANGE / (_MIN_BLOCK - 1):     # fast pole: truncated response
-            v = self._run_fir(g, y0, out_coef, complex if cplx else float)
+            v = self._run_fir(g, y0, dt)
         else:
-            v = self._run_blocks(g, y0, out_coef, complex if cplx else float)
-        return v.real if (real and np.iscomplexobj(v)) else v
+            v = self._run_blocks(g, y0, dt)
+            scratch = True
+        if real and v.dtype.kind == "c":
+            v = v.real
+        if add_to is not None:
+            add_to += v
+            return add_to
+        return v.copy() if scratch else v
 
-    def _run_blocks(self, g, y0, out_coef, dt):
+    def _run_blocks(self, g, y0, dt):
+        # v_(bL+i) = p^i (p V_(b-1) + sum_(k<=i) p^-k g_(bL+k)) in block b (V_(b-1): v at the end
+        # of the previous block; V_(-1) = y0): scaled cumulative sums within blocks
         n = g.shape[-1]
         lead = g.shape[:-1]
-        L, up, down, pL = self.block(n)
-        upc = self._blocks.get((L, out_coef))
-        if upc is None:
-            upc = self._blocks[(L, out_coef)] = up * out_coef
-        nb = -(-n // L)
-        G = np.empty(lead + (nb * L,), dtype=dt)
-        G[..., :n] = g
-        G[..., n:] = 0.0
-        G = G.reshape(lead + (nb, L))
-        np.multiply(G, down, out=G)
-        np.cumsum(G, axis=-1, out=G)                          # local sums, zero state
-        # carries: v at the end of each block, from the previous block's end
-        p = self.p
-        if nb == 1:
-            if np.any(y0 != 0):
-                G += (p * np.asarray(y0, dtype=dt))[..., None, None]
-        else:
-            ends = G[..., -1] * up[-1]                        # (..., nb) zero-state block ends
-            carry = np.empty(lead + (nb,), dtype=dt)          # v_(b L - 1), entering block b
-            if lead == ():                                    # one step per block
-                c = dt(y0)
-                ends = ends.tolist()
-                for b in range(nb):
-                    carry[b] = c
-                    c = ends[b] + pL * c
+        L, nb, down, upc, p_last, pL = self.block(n)
+        G = _work("blocks", lead + (nb * L,), dt)
+        Gb = G.reshape(lead + (nb, L))
+        nf = n // L                         # full blocks (the last one may be partial)
+        if nf:
+            np.multiply(g[..., :nf * L].reshape(lead + (nf, L)), down, out=Gb[..., :nf, :])
+        if nf < nb:
+            r = n - nf * L
+            np.multiply(g[..., nf * L:], down[:r], out=Gb[..., nf, :r])
+            Gb[..., nf, r:] = 0.0
+        if y0 is not None:                  # p y0 enters with the first sample (p^0 = 1)
+            G[..., 0] += self.p * np.asarray(y0, dtype=dt)
+        if nb > 1:
+            # the carries, added to the first sample of each block before the cumulative sums:
+            # V_b = E_b + p^L V_(b-1) (V_0 = E_0, with y0), where E_b = p^(L-1) sum_k p^-k g_(bL+k)
+            # is block b's own end value from a zero state
+            ends = Gb[..., :-1, :].sum(axis=-1) * p_last           # E_0 .. E_(nb-2)
+            if lead == ():                                        # one scalar step per block
+                c = 0.0
+                carry = []
+                for e in ends.tolist():
+                    c = e + pL * c
+                    carry.append(c)
+                carry = np.array(carry, dtype=dt)
             else:
-                c = np.array(y0, dtype=dt)
-                for b in range(nb):
-                    carry[..., b] = c
+                carry = np.empty(lead + (nb - 1,), dtype=dt)
+                c = ends[..., 0]
+                carry[..., 0] = c
+                for b in range(1, nb - 1):
                     c = ends[..., b] + pL * c
-            carry *= p
-            G += carry[..., None]
-        G *= upc
-        return G.reshape(lead + (nb * L,))[..., :n]
+                    carry[..., b] = c
+            Gb[..., 1:, 0] += self.p * carry
+        np.cumsum(Gb, axis=-1, out=Gb)
+        Gb *= upc
+        return G[..., :n]                   # a view of the work buffer: run() consumes it
 
-    def _run_fir(self, g, y0, out_coef, dt):
+    def _run_fir(self, g, y0, dt):
         n = g.shape[-1]
         K = int(_LOG_RANGE / self.log_r) + 1                  # |p|^K < e^-40
         v = g.astype(dt)
@@ -281,19 +300,46 @@ class _Pole:
         for j in range(1, min(K, n) + 1):
             pk = pk * self.p
             v[..., j:] += pk * g[..., :n - j]
-        j = np.arange(min(K, n))
-        v[..., :j.size] += np.asarray(y0, dtype=dt)[..., None] * self.p ** (j + 1)
-        return out_coef * v
+        if y0 is not None:
+            j = np.arange(min(K, n))
+            v[..., :j.size] += np.asarray(y0, dtype=dt)[..., None] * self.p ** (j + 1)
+        return self.coef * v
+
+
+#: Per-thread work arrays, kept between calls (the block evaluation's complex sums, the padded
+#: record and the intermediate sections of :func:`sosfiltfilt`): fresh arrays of this size (up to
+#: 256 KB for a padded 16k record) in every filter run made the allocator return the memory to
+#: the system and fault it in again, which cost more than the filtering.
+_WORK = threading.local()
+#: Work arrays up to this many bytes are kept (larger ones are allocated per call).
+_WORK_KEEP_BYTES = 1 << 22
+
+
+def _work(name, shape, dt=float):
+    """An uninitialized work array ``name`` of ``shape``, reused between calls in one thread: its
+    contents must not outlive the caller, and one caller must not hold two of one name."""
+    size = math.prod(shape)
+    key = (name, dt)
+    buf = getattr(_WORK, "bufs", None)
+    if buf is None:
+        buf = _WORK.bufs = {}
+    arr = buf.get(key)
+    if arr is None or arr.size < size:
+        arr = np.empty(size, dtype=dt)
+        if arr.nbytes <= _WORK_KEEP_BYTES:
+            buf[key] = arr
+    return arr[:size].reshape(shape)
 
 
 def _fir3(b, u, u0):
-    """b0 u_n + b1 u_(n-1) + b2 u_(n-2) with u_(-1) = u_(-2) = u0."""
+    """b0 u_n + b1 u_(n-1) + b2 u_(n-2) with u_(-1) = u_(-2) = u0 (None: zero)."""
     out = b[0] * u
     n = u.shape[-1]
     for j in (1, 2):
         if b[j] != 0.0:
             out[..., j:] += b[j] * u[..., :n - j]
-            out[..., :j] += b[j] * np.asarray(u0)[..., None]
+            if u0 is not None:
+                out[..., :j] += b[j] * np.asarray(u0)[..., None]
     return out
 
 
@@ -301,14 +347,15 @@ class _Section:
     """One section b(z^-1) / a(z^-1) (len <= 3 each), as partial fractions or a cascade."""
 
     def __init__(self, b, a):
-        b = np.asarray(b, dtype=float)
-        a = np.asarray(a, dtype=float)
+        b = [float(v) for v in b]
+        a = [float(v) for v in a]
         if a[0] == 0:
             raise ValueError("a[0] must be nonzero")
-        b = np.concatenate((b / a[0], np.zeros(3 - b.size)))
-        a = np.concatenate((a / a[0], np.zeros(3 - a.size)))
-        self.b, self.a = b, a
-        self.dc = float(b.sum() / a.sum())
+        a0 = a[0]
+        b = [v / a0 for v in b] + [0.0] * (3 - len(b))
+        a = [v / a0 for v in a] + [0.0] * (3 - len(a))
+        self.b, self.a = np.array(b), np.array(a)
+        self.dc = sum(b) / sum(a)
         a1, a2 = a[1], a[2]
         if a2 != 0.0:
             disc = a1 * a1 - 4.0 * a2
@@ -330,23 +377,28 @@ class _Section:
             p1, p2 = poles
             self.q = b[2] / a2
             self.c = (b[0] * p1 * p1 + b[1] * p1 + b[2]) / (p1 * (p1 - p2))
-            self.pole = _Pole(p1)
+            self.pole = _Pole(p1, 2.0 * self.c)
         else:
             self.stages = [_Pole(p) for p in poles]
 
-    def run(self, u, u0):
-        """Filter u (..., n) with the state of a constant past input u0 (scalar or (...))."""
-        u0 = np.asarray(u0, dtype=float)
+    def run(self, u, u0=None, out=None):
+        """Filter u (..., n) from the state of a constant past input u0 (scalar or (...); None:
+        the zero state), into ``out`` if given (an array of u's shape that does not overlap u)."""
+        if u0 is not None:
+            u0 = np.asarray(u0, dtype=float)
         if self.pf:
-            p = self.poles[0]
-            v0 = u0 / (1.0 - p)
-            return self.q * u + self.pole.run(u, v0, 2.0 * self.c)
+            v0 = None if u0 is None else u0 / (1.0 - self.poles[0])
+            return self.pole.run(u, v0, add_to=np.multiply(u, self.q, out=out))
         y = _fir3(self.b, u, u0)
-        level = u0 * float(self.b.sum())
+        level = None if u0 is None else u0 * float(self.b.sum())
         for j, st in enumerate(self.stages):
-            level = level / (1.0 - st.p)
+            if level is not None:
+                level = level / (1.0 - st.p)
             y = st.run(y, level, real=(j == len(self.stages) - 1))
-        return y
+        if out is None:
+            return y
+        out[...] = y
+        return out
 
 
 @functools.lru_cache(maxsize=256)
@@ -362,31 +414,42 @@ def _plan(sos):
     return _sections(sos.tobytes(), sos.shape[0])
 
 
+def _cascade(sections, x, level, bufs):
+    """The sections applied in turn along the last axis of x, from the steady state of the
+    constant past input ``level``; the outputs alternate between the two arrays ``bufs`` (of x's
+    shape, neither overlapping x), and the one holding the result is returned."""
+    y = x
+    for k, sec in enumerate(sections):
+        y = sec.run(y, level, out=bufs[k % 2])
+        level = level * sec.dc
+    return y
+
+
 def sosfilt_steady(sos, x, x0=None):
     """The cascade ``sos`` applied along the last axis of ``x``, started in the steady state of a
     constant past input ``x0`` (default: the first sample, as ``sosfilt(sos, x,
     zi=sosfilt_zi(sos) * x[..., :1])``)."""
     x = np.asarray(x, dtype=float)
     level = x[..., 0] if x0 is None else np.asarray(x0, dtype=float)
-    y = x
-    for sec in _plan(sos):
-        y = sec.run(y, level)
-        level = level * sec.dc
-    return y
+    return _cascade(_plan(sos), x, level, (np.empty(x.shape), np.empty(x.shape)))
 
 
 # ---------------------------------------------------------------------------- public filters
-def _ext(x, n, padtype):
+def _ext_into(x, n, padtype, out):
+    """x (..., m) extended by n samples at either end (scipy's odd, even or constant padding),
+    written into ``out`` (..., m + 2 n)."""
+    m = x.shape[-1]
+    out[..., n:n + m] = x
     if padtype == "odd":
-        left = 2 * x[..., :1] - x[..., n:0:-1]
-        right = 2 * x[..., -1:] - x[..., -2:-(n + 2):-1]
+        np.subtract(2 * x[..., :1], x[..., n:0:-1], out=out[..., :n])
+        np.subtract(2 * x[..., -1:], x[..., -2:-(n + 2):-1], out=out[..., n + m:])
     elif padtype == "even":
-        left = x[..., n:0:-1]
-        right = x[..., -2:-(n + 2):-1]
+        out[..., :n] = x[..., n:0:-1]
+        out[..., n + m:] = x[..., -2:-(n + 2):-1]
     else:                                   # constant
-        left = np.repeat(x[..., :1], n, axis=-1)
-        right = np.repeat(x[..., -1:], n, axis=-1)
-    return np.concatenate((left, x, right), axis=-1)
+        out[..., :n] = x[..., :1]
+        out[..., n + m:] = x[..., -1:]
+    return out
 
 
 def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int | None = None):
@@ -403,29 +466,60 @@ def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int
     if xm.shape[-1] <= edge:
         raise ValueError(f"The length of the input vector x must be greater than padlen, "
                          f"which is {edge}.")
-    ext = _ext(xm, edge, padtype) if (padtype is not None and edge > 0) else xm
-    y = sosfilt_steady(sos, ext)
-    y = sosfilt_steady(sos, y[..., ::-1])[..., ::-1]
+    sections = _plan(sos)
+    shape = xm.shape[:-1] + (xm.shape[-1] + 2 * edge,)
+    # three work arrays: the padded record, then the sections' outputs, each written into one
+    # the running input does not use
+    w0, w1, w2 = (_work(f"sosfiltfilt{k}", shape) for k in range(3))
+    ext = _ext_into(xm, edge, padtype, w0) if edge > 0 else xm
+    y = _cascade(sections, ext, ext[..., 0], (w1, w2))
+    free = (w0, w2) if y is w1 else (w0, w1)
+    y = _cascade(sections, y[..., ::-1], y[..., -1], free)[..., ::-1]
     if edge > 0:
         y = y[..., edge:-edge]
-    return np.moveaxis(np.ascontiguousarray(y), -1, axis)
+    return np.moveaxis(y.copy(), -1, axis)            # a copy: y is a view of a work array
+
+
+def _trim_back(v):
+    """``np.trim_zeros(v, "b")`` for a short 1-D array."""
+    k = v.size
+    while k and v[k - 1] == 0:
+        k -= 1
+    return v[:k]
 
 
 @functools.lru_cache(maxsize=256)
 def _section(b_bytes, a_bytes):
-    return _Section(np.frombuffer(b_bytes, dtype=float), np.frombuffer(a_bytes, dtype=float))
-
-
-def lfilter(b, a, x, axis: int = -1):
-    """``scipy.signal.lfilter(b, a, x)`` (zero initial state) for len(a), len(b) <= 3."""
-    b = np.trim_zeros(np.atleast_1d(np.asarray(b, dtype=float)), "b")
-    a = np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "b")
+    b = _trim_back(np.frombuffer(b_bytes, dtype=float))
+    a = _trim_back(np.frombuffer(a_bytes, dtype=float))
     if a.size == 0 or a[0] == 0:
         raise ValueError("a[0] must be nonzero")
     if b.size > 3 or a.size > 3:
         raise ValueError("lfilter here handles filters of order <= 2 (len(b), len(a) <= 3)")
     if b.size == 0:
         b = np.zeros(1)
-    x = np.moveaxis(np.asarray(x, dtype=float), axis, -1)
-    y = _section(b.tobytes(), a.tobytes()).run(x, 0.0)
-    return np.moveaxis(y, -1, axis)
+    return _Section(b, a)
+
+
+def lfilter(b, a, x, axis: int = -1, *, cache: bool = True):
+    """``scipy.signal.lfilter(b, a, x)`` (zero initial state) for len(a), len(b) <= 3.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Numerator and denominator coefficients (trailing zeros are ignored).
+    x : array_like
+        The input; filtered along ``axis``.
+    axis : int
+    cache : bool
+        Keep the prepared filter (its poles and power tables) for later calls with the same
+        coefficients (the default). ``False`` for filters used once, as in a parameter search,
+        whose tables (two complex numbers per sample of x) would only take up memory.
+    """
+    prepare = _section if cache else _section.__wrapped__
+    sec = prepare(np.atleast_1d(np.asarray(b, dtype=float)).tobytes(),
+                  np.atleast_1d(np.asarray(a, dtype=float)).tobytes())
+    x = np.asarray(x, dtype=float)
+    if x.ndim > 1 and axis % x.ndim != x.ndim - 1:
+        return np.moveaxis(sec.run(np.moveaxis(x, axis, -1)), -1, axis)
+    return sec.run(x)

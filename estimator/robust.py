@@ -65,6 +65,7 @@ Everything here works on plain arrays; no engine is imported.
 
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import functools
 import math
@@ -134,22 +135,30 @@ def _expm(a):
     scaled one (w^2 dt next to dt) needs no more squarings than its eigenvalues call for."""
     a = np.array(a, dtype=float)
     n = a.shape[0]
-    d = np.ones(n)
+    # the balancing loop on Python floats: the same sums as numpy's of these short rows and
+    # columns, so the same factors and the same result (bitwise); numpy's per-call overhead made
+    # the loop most of the cost of a 4 x 4
+    rows = a.tolist()
+    d = [1.0] * n
     for _ in range(8):
         changed = False
         for i in range(n):
-            c = float(np.abs(a[:, i]).sum() - abs(a[i, i]))
-            r = float(np.abs(a[i, :]).sum() - abs(a[i, i]))
+            aii = abs(rows[i][i])
+            c = sum(abs(row[i]) for row in rows) - aii
+            r = sum(abs(v) for v in rows[i]) - aii
             if c == 0.0 or r == 0.0:
                 continue
             f = 2.0 ** round(0.5 * math.log2(r / c))
             if f != 1.0:
-                a[:, i] *= f
-                a[i, :] /= f
+                for row in rows:
+                    row[i] *= f
+                rows[i] = [v / f for v in rows[i]]
                 d[i] *= f
                 changed = True
         if not changed:
             break
+    a = np.array(rows)
+    d = np.array(d)
     norm = float(np.abs(a).sum(axis=0).max())
     s = max(0, int(math.ceil(math.log2(norm / 5.371920351148152)))) if norm > 0 else 0
     a = a / 2.0 ** s
@@ -187,13 +196,27 @@ def _bilinear2(b, a, fs):
     return num[lead:], den
 
 
+#: 1 / (j + 2)! for j = 0..25: the series of phi_2 (below) to rounding for |lambda| <= 2.
+_PHI2_SERIES = tuple(1.0 / math.factorial(j + 2) for j in range(26))
+
+
 def _foh_oscillator(w: float, z: float, dt: float):
     """First-order-hold discretization of 1 / (s^2 + 2 z w s + w^2), as (b, a) of a filter.
 
-    The same result as ``scipy.signal.cont2discrete(..., method="foh")`` (one 4x4 matrix
-    exponential of the augmented state matrix), without its transfer-function conversions,
-    which cost milliseconds per call and dominated the estimator's (f1, xi) search.
+    The same result as ``scipy.signal.cont2discrete(..., method="foh")``, without its
+    transfer-function conversions (milliseconds per call, which dominated the estimator's (f1, xi)
+    search). Underdamped oscillators (z <= 0.9) with |lambda| = w dt <= 2 (every mode below fs / pi)
+    use the closed form :func:`_foh_closed` (a few microseconds); others the 4 x 4 matrix
+    exponential of the augmented state matrix (:func:`_foh_expm`). Both agree to about 1e-15 of
+    the coefficients' size (tests/test_filters.py).
     """
+    if 0.0 <= z <= 0.9 and w * dt <= 2.0:
+        return _foh_closed(w, z, dt)
+    return _foh_expm(w, z, dt)
+
+
+def _foh_expm(w: float, z: float, dt: float):
+    """:func:`_foh_oscillator` by one 4 x 4 matrix exponential (any damping and time step)."""
     em = np.zeros((4, 4))
     em[0, 1] = dt
     em[1, 0] = -w * w * dt
@@ -209,6 +232,41 @@ def _foh_oscillator(w: float, z: float, dt: float):
     den = np.array([1.0, -tr, det])
     # C adj(zI - A) B = z b1 + (-a22 b1 + a12 b2), with C = (1, 0)
     num = dd * den + np.array([0.0, bd[0], -ad[1, 1] * bd[0] + ad[0, 1] * bd[1]])
+    return num, den
+
+
+def _foh_closed(w: float, z: float, dt: float):
+    """:func:`_foh_oscillator` in closed form, for 0 <= z < 1 and w dt <= 2.
+
+    With F = A dt (A = [[0, 1], [-w^2, -2 z w]]), the augmented exponential holds
+    Ad = exp(F), Gamma1 = phi_1(F) B dt and Gamma2 = phi_2(F) B dt (B = (0, 1)), where
+    phi_1(x) = (e^x - 1) / x and phi_2(x) = (e^x - 1 - x) / x^2. F has the eigenvalues
+    lambda = alpha +/- i beta (alpha = -z w dt, beta = w dt sqrt(1 - z^2)), so any such function
+    is f(F) = Re f(lambda) I + Im f(lambda) / beta (F - alpha I) (Sylvester's formula for a
+    conjugate pair). phi_2 is its power series (26 terms: the tail is below 1e-20 for
+    |lambda| <= 2; no cancellation, unlike the quotient at small lambda), phi_1 = 1 + lambda phi_2;
+    det Ad = exp(2 alpha) (= exp(trace F)).
+    """
+    alpha = -z * w * dt
+    beta = w * dt * math.sqrt(1.0 - z * z)
+    lam = complex(alpha, beta)
+    phi2 = 0.0
+    for c in reversed(_PHI2_SERIES):
+        phi2 = phi2 * lam + c
+    phi1 = 1.0 + lam * phi2
+    e = cmath.exp(lam)
+    er, ei = e.real, e.imag / beta
+    # Ad = exp(F), with F - alpha I = [[-alpha, dt], [-w^2 dt, alpha]]
+    a00, a01, a10, a11 = er - ei * alpha, ei * dt, -ei * w * w * dt, er + ei * alpha
+    # Gamma = f(F) B dt = dt (Im f / beta dt, Re f + Im f / beta alpha), f = phi_1, phi_2
+    g10, g11 = dt * (phi1.imag / beta) * dt, dt * (phi1.real + phi1.imag / beta * alpha)
+    g20, g21 = dt * (phi2.imag / beta) * dt, dt * (phi2.real + phi2.imag / beta * alpha)
+    # Bd = Gamma1 - Gamma2 + Ad Gamma2, C = (1, 0), D = C Gamma2; then as _foh_expm
+    bd0 = g10 - g20 + (a00 * g20 + a01 * g21)
+    bd1 = g11 - g21 + (a10 * g20 + a11 * g21)
+    tr, det = 2.0 * er, math.exp(2.0 * alpha)
+    den = np.array([1.0, -tr, det])
+    num = np.array([g20, g20 * -tr + bd0, g20 * det + (-a11 * bd0 + a01 * bd1)])
     return num, den
 
 
@@ -246,8 +304,15 @@ def bridge_regressor(acc, mass_kg: float, x, sampling_rate_hz: float, span_m: fl
     force = -mass_kg * (GRAVITY + a)
     shapes = _shapes if _shapes is not None else _mode_shapes(x, span_m, len(filt.coefs))
     out = np.zeros_like(a)
-    for phi, (b, den) in zip(shapes, filt.coefs):
-        out += phi * lfilter(b, den, phi * force)
+    # only the samples [s, e) where a mode shape is nonzero (the wheel on the deck) are filtered:
+    # before s every input phi_i F is exactly 0, so the oscillators are still at rest at s (the
+    # zero state, exactly); from e on the output is multiplied by phi_i = 0
+    s, e = _deck_span(shapes)
+    if e > s:
+        seg, f = out[s:e], force[s:e]
+        for phi, (b, den) in zip(shapes, filt.coefs):
+            ph = phi[s:e]
+            seg += ph * lfilter(b, den, ph * f)
     return out
 
 
@@ -256,6 +321,60 @@ def _mode_shapes(x, span_m, n_modes):
     x = np.asarray(x, dtype=float)
     on = (x >= 0.0) & (x <= span_m)
     return tuple(np.where(on, np.sin(i * math.pi * x / span_m), 0.0) for i in range(1, n_modes + 1))
+
+
+def _deck_span(shapes):
+    """(s, e): the smallest index range [s, e) outside which every mode shape is exactly 0."""
+    nz = np.flatnonzero(np.any(np.asarray(shapes) != 0.0, axis=0))
+    return (int(nz[0]), int(nz[-1]) + 1) if nz.size else (0, 0)
+
+
+class _DeckRegressors:
+    """:func:`bridge_regressor` of several passes, for many (f1, xi): ``self(f1, xi)`` is the list
+    of their regressors (each as long as its pass).
+
+    What does not depend on (f1, xi) is computed once: the modal inputs phi_i F over each pass's
+    on-deck range [s, e) (see :func:`bridge_regressor`). Passes sampled at the same rate share
+    the modal filters and are filtered together, one call per mode on their inputs stacked as
+    rows; a shorter row is padded with zeros at its end, which changes none of its outputs (the
+    filters are causal) -- those past its end are dropped.
+    """
+
+    def __init__(self, accs, masses_kg, xs, rates_hz, span_m, n_modes=3, damping="rayleigh"):
+        self.n_modes, self.damping = int(n_modes), damping
+        self.sizes = [int(np.asarray(a).size) for a in accs]
+        self.spans, self.shapes = [], []
+        inputs = []
+        for a, m, x in zip(accs, masses_kg, xs):
+            force = -m * (GRAVITY + np.asarray(a, dtype=float))
+            shapes = _mode_shapes(x, span_m, self.n_modes)
+            s, e = _deck_span(shapes)
+            self.spans.append((s, e))
+            self.shapes.append([phi[s:e] for phi in shapes])
+            inputs.append([phi[s:e] * force[s:e] for phi in shapes])
+        self.batches = []                       # (dt, pass indices, inputs (modes, passes, n))
+        for rate in dict.fromkeys(float(r) for r in rates_hz):
+            members = [j for j, r in enumerate(rates_hz) if float(r) == rate]
+            width = max(self.spans[j][1] - self.spans[j][0] for j in members)
+            u = np.zeros((self.n_modes, len(members), width))
+            for row, j in enumerate(members):
+                for k in range(self.n_modes):
+                    u[k, row, :inputs[j][k].size] = inputs[j][k]
+            self.batches.append((1.0 / rate, members, u))
+
+    def __call__(self, f1_hz, xi):
+        out = [np.zeros(n) for n in self.sizes]
+        for dt, members, u in self.batches:
+            if u.shape[-1] == 0:
+                continue
+            filt = _ModalFilters.build(f1_hz, xi, self.n_modes, dt, self.damping)
+            for k, (b, den) in enumerate(filt.coefs):
+                # (passes, n): one call per mode; not cached, each (f1, xi) is met about once
+                y = lfilter(b, den, u[k], cache=False)
+                for row, j in enumerate(members):
+                    s, e = self.spans[j]
+                    out[j][s:e] += self.shapes[j][k] * y[row, :e - s]
+        return out
 
 
 def _whitener(mass_kg, stiffness, damping, dt):
@@ -603,7 +722,9 @@ class RobustEstimator:
         grid, maps = self._grid(xs)
         dx = grid[1] - grid[0]
         band = self.band_m
-        valid = grid >= grid[0] + self.settle_m
+        # the fitted samples: those at least settle_m from the start (the grid increases, so
+        # they are a slice: views instead of copies in the search's hot path)
+        valid = slice(int(np.searchsorted(grid, grid[0] + self.settle_m)), None)
         B = lambda v: band_limit(grid, v, band)                                   # noqa: E731
 
         # per-pass wheel profiles on the common grid
@@ -634,38 +755,41 @@ class RobustEstimator:
                               or np.ptp(g_speed) > 1e-6 * g_speed.mean())
         identify = self.bridge_model != "off" and (differ or known)
         theta_max = 2.0 / (self.min_bridge_mass_ratio * float(masses.mean()))
-        m_rows = int(valid.sum())
+        m_rows = grid[valid].size
 
         def stack(rows_band):
             """Rows of the whitened, weighted fit from band-limited group signals."""
-            return np.concatenate([sw[i] * whiten[i](rows_band[i])[valid] for i in range(ng)])
+            out = np.empty(ng * m_rows)
+            for i in range(ng):
+                np.multiply(whiten[i](rows_band[i])[valid], sw[i],
+                            out=out[i * m_rows:(i + 1) * m_rows])
+            return out
 
         # nuisance per group: the unknown initial state's transient exp(-k t / c) of y and a
         # trend in time (not linear in x for a varying speed), band-limited like the data;
         # projected out of the fit (Frisch-Waugh)
         cols = []
+        nuisance_band = []                  # per group: its band-limited nuisance columns
         for i in range(ng):
             tt = np.arange(g_acc[i].size) / g_fs[i]
-            for shape in (np.exp(-k / c * tt), tt):
+            nuisance_band.append([B(self._to_grid(grid, g_maps, i, g_x[i], shape))
+                                  for shape in (np.exp(-k / c * tt), tt)])
+            for nb in nuisance_band[i]:
                 col = np.zeros((ng, grid.size))
-                col[i] = B(self._to_grid(grid, g_maps, i, g_x[i], shape))
+                col[i] = nb
                 cols.append(stack(col))
         Nw = np.array(cols).T
         keep = np.linalg.norm(Nw, axis=0) > 1e-12 * max(1.0, float(np.linalg.norm(Nw)))
         Q = np.linalg.qr(Nw[:, keep])[0] if keep.any() else np.zeros((Nw.shape[0], 0))
+        Q = np.asfortranarray(Q)            # column-major: both products below run faster
         project = lambda v: v - Q @ (Q.T @ v)                                     # noqa: E731
         yw = project(stack(Dband))
 
-        shapes = [_mode_shapes(g_x[i], self.span_m, self.n_modes) for i in range(ng)]
+        deck = _DeckRegressors(g_acc, g_mass, g_x, g_fs, self.span_m, self.n_modes)
 
         def regressors(f1, xi):
-            cols = []
-            for i in range(ng):
-                filt = _ModalFilters.build(f1, xi, self.n_modes, 1.0 / g_fs[i])
-                ci = bridge_regressor(g_acc[i], g_mass[i], g_x[i], g_fs[i], self.span_m, f1, xi,
-                                      self.n_modes, _filters=filt, _shapes=shapes[i])
-                cols.append(self._to_grid(grid, g_maps, i, g_x[i], ci))
-            return np.array(cols)
+            return np.array([self._to_grid(grid, g_maps, i, g_x[i], ci)
+                             for i, ci in enumerate(deck(f1, xi))])
 
         def prepare(f1, xi):
             """Mean regressor, band-limited group deviations and their weighted whitened rows."""
@@ -763,15 +887,13 @@ class RobustEstimator:
         xc = grid - grid[valid].mean()
         rough = rough - np.polyval(np.polyfit(xc[valid], rough[valid], 1), xc)
         rough_band = B(rough)
-        cbar_band = B(cbar)
+        cbar_band = cb if identify else B(cbar)                  # cb = B(cbar) when identified
         # one pass's band-limited noise variance from the residuals: between the group means
         # (about the model) and within the groups (pure noise); (N - 1) degrees of freedom
         # (the transient nuisance is fitted to the band-limited residual of each group)
         resid_band = Dband - theta_used * Z
         for i in range(ng):
-            tt = np.arange(g_acc[i].size) / g_fs[i]
-            Nb = np.array([B(self._to_grid(grid, g_maps, i, g_x[i], sh))[valid]
-                           for sh in (np.exp(-k / c * tt), tt)]).T
+            Nb = np.array([nb[valid] for nb in nuisance_band[i]]).T
             coef = np.linalg.lstsq(Nb, resid_band[i][valid], rcond=None)[0]
             resid_band[i][valid] -= Nb @ coef
         ss = sum(cnt[i] * float(np.sum(resid_band[i][valid] ** 2)) for i in range(ng))

@@ -101,6 +101,65 @@ def test_lfilter_modal_oscillators(f_hz, xi, fs):
         assert rel(filters.lfilter(b, a, x), signal.lfilter(b, a, x)) <= TOL
 
 
+@pytest.mark.parametrize("b, a", LFILTERS)
+def test_lfilter_rows_axis_and_uncached(b, a):
+    """Leading dimensions (the block carries of every row at once), another axis, cache=False."""
+    x = np.random.default_rng(5).standard_normal((3, 4000)) * [[1.0], [1e3], [1e-3]]
+    ref = signal.lfilter(b, a, x)
+    assert rel(filters.lfilter(b, a, x), ref) <= TOL
+    assert rel(filters.lfilter(b, a, x.T, axis=0), ref.T) <= TOL
+    np.testing.assert_array_equal(filters.lfilter(b, a, x, cache=False), filters.lfilter(b, a, x))
+
+
+def test_sosfiltfilt_results_do_not_share_the_work_arrays():
+    """sosfiltfilt reuses per-thread work arrays: its results must not alias them, and threads
+    must not share them."""
+    import threading
+
+    sos = signal.butter(4, [0.002, 0.04], btype="bandpass", output="sos")
+    rng = np.random.default_rng(6)
+    xs = [rng.standard_normal(3001) for _ in range(8)]
+    refs = [signal.sosfiltfilt(sos, x, padlen=900) for x in xs]
+    first = filters.sosfiltfilt(sos, xs[0], padlen=900)
+    kept = first.copy()
+    second = filters.sosfiltfilt(sos, xs[1], padlen=900)
+    assert not np.shares_memory(first, second)
+    np.testing.assert_array_equal(first, kept)
+    got = [None] * len(xs)
+
+    def work(i):
+        for _ in range(5):
+            got[i] = filters.sosfiltfilt(sos, xs[i], padlen=900)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(xs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for g, r in zip(got, refs):
+        assert rel(g, r) <= TOL
+
+
+def test_foh_closed_form_equals_the_matrix_exponential():
+    """_foh_oscillator's closed form (underdamped, w dt <= 2) against the 4 x 4 exponential
+    (equal to scipy.linalg.expm, test_expm_equals_scipy) and, more loosely, against
+    scipy.signal.cont2discrete (whose transfer-function conversions keep 7 to 9 digits)."""
+    for wdt in np.geomspace(3e-4, 2.0, 25):
+        for z in (0.0, 0.001, 0.02, 0.2, 0.5, 0.9):
+            for dt in (1e-4, 1e-3, 1e-2):
+                w = wdt / dt
+                bc, ac = robust._foh_closed(w, z, dt)
+                be, ae = robust._foh_expm(w, z, dt)
+                assert rel(bc, be) <= 1e-14 and rel(ac, ae) <= 1e-15
+                num, den, _ = signal.cont2discrete(([1.0], [1.0, 2 * z * w, w * w]), dt, method="foh")
+                assert rel(bc, np.ravel(num)[-3:]) <= 1e-6 and rel(ac, den) <= 1e-12
+    # the dispatch: closed form inside its range, the exponential outside
+    w = 2 * math.pi * 9.0
+    assert np.array_equal(robust._foh_oscillator(w, 0.05, 1e-3)[0], robust._foh_closed(w, 0.05, 1e-3)[0])
+    for z, dt in ((0.95, 1e-3), (2.0, 1e-3), (0.05, 0.05)):
+        assert np.array_equal(robust._foh_oscillator(w, z, dt)[0], robust._foh_expm(w, z, dt)[0])
+
+
 @pytest.mark.parametrize("m, k, c, dt", [(1000.0, 4e5, 1e4, 1e-3), (1100.0, 1e6, 2e3, 1e-4),
                                          (500.0, 1e5, 3e4, 1e-2), (1000.0, 4e5, 1e4, 0.01 / 15)])
 def test_whitener(m, k, c, dt):

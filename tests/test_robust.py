@@ -140,6 +140,72 @@ def test_noise_is_averaged_not_amplified(paper_case):
     assert _band_err2(known, sc) < 0.5 * e_rob
 
 
+def _full_length_regressor(acc, mass, x, fs, f1, xi, n_modes=3, discretize="scipy"):
+    """bridge_regressor's definition over the whole record with scipy's lfilter: the modal
+    oscillators run from the first sample, discretized by scipy's cont2discrete (independent,
+    about 9 digits) or by estimator.robust's own first-order hold."""
+    signal = pytest.importorskip("scipy.signal")
+    from estimator.robust import _foh_oscillator
+    force = -mass * (9.81 + np.asarray(acc))
+    on = (x >= 0.0) & (x <= L)
+    out = np.zeros_like(force)
+    for i in range(1, n_modes + 1):
+        w, z = i * i * 2 * np.pi * f1, xi * (4.0 / (i * i) + i * i) / 5.0
+        if discretize == "scipy":
+            num, den, _ = signal.cont2discrete(([1.0], [1.0, 2 * z * w, w * w]), 1.0 / fs,
+                                               method="foh")
+        else:
+            num, den = _foh_oscillator(w, z, 1.0 / fs)
+        phi = np.where(on, np.sin(i * np.pi * x / L), 0.0)
+        out += phi * signal.lfilter(np.ravel(num), den, phi * force)
+    return out
+
+
+def _rel_rms(a, b):
+    return float(np.sqrt(np.mean((np.asarray(a) - b) ** 2) / np.mean(np.asarray(b) ** 2)))
+
+
+def _matches_full_length(got, acc, mass, x, fs, f1, xi):
+    return (_rel_rms(got, _full_length_regressor(acc, mass, x, fs, f1, xi, discretize="own")) < 1e-11
+            and _rel_rms(got, _full_length_regressor(acc, mass, x, fs, f1, xi)) < 1e-8)
+
+
+def test_bridge_regressor_filters_only_the_deck(paper_case):
+    """The modal filters run over the on-deck samples only: the same as over the whole record."""
+    _, (r1, _, _) = paper_case
+    acc, fs = r1.acc, 1000.0
+    rng = np.random.default_rng(3)
+    for x in (r1.x,                                               # approach, deck, exit
+              r1.x - r1.x[0],                                     # starts on the deck
+              r1.x[:3500],                                        # ends on the deck
+              np.cumsum(rng.uniform(0.005, 0.015, acc.size)) - 20.0):   # varying speed
+        a = acc[:x.size]
+        got = estimator.bridge_regressor(a, 1000.0, x, fs, L, 4.1, 0.02)
+        assert got.shape == a.shape
+        assert _matches_full_length(got, a, 1000.0, x, fs, 4.1, 0.02)
+        assert np.all(got[(x < 0) | (x > L)] == 0.0)
+    off = estimator.bridge_regressor(acc[:1000], 1000.0, r1.x[:1000], fs, L, 4.1, 0.02)
+    assert np.all(off == 0.0)                                     # never on the deck
+
+
+def test_deck_regressors_stack_passes_by_rate(paper_case):
+    """Passes at one rate are filtered as stacked rows (shorter on-deck ranges zero-padded);
+    each regressor equals the one-pass computation and the whole-record reference."""
+    from estimator.robust import _DeckRegressors
+    _, (r1, r2, r3) = paper_case
+    slow = np.cumsum(np.full(r2.acc.size, 0.009)) - 20.0          # longer on the deck
+    accs, masses = [r1.acc, r2.acc, r3.acc, r3.acc[::2]], [1000.0, 1100.0, 1100.0, 1100.0]
+    xs, rates = [r1.x, slow, r3.x, r3.x[::2]], [1000.0, 1000.0, 1000.0, 500.0]
+    deck = _DeckRegressors(accs, masses, xs, rates, L, 3)
+    assert [len(m) for _, m, _ in deck.batches] == [3, 1]
+    for f1, xi in ((4.1, 0.02), (2.0, 0.1)):
+        got = deck(f1, xi)
+        for j in range(4):
+            one = estimator.bridge_regressor(accs[j], masses[j], xs[j], rates[j], L, f1, xi)
+            assert _rel_rms(got[j], one) < 1e-12
+            assert _matches_full_length(got[j], accs[j], masses[j], xs[j], rates[j], f1, xi)
+
+
 def test_validation_messages(paper_case):
     _, (r1, r2, _) = paper_case
     est = RobustEstimator(K, C, L)
