@@ -1,7 +1,6 @@
 """Field data: `vbi simulate` -> files -> `vbi estimate`, and every input check from a bad file."""
 
 import json
-import math
 import shutil
 
 import numpy as np
@@ -155,10 +154,7 @@ def test_mat_round_trip_matches_csv(simulated, tmp_path):
     assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["profile.csv", "summary.json"]
 
 
-def test_robust_round_trip_when_available(simulated, tmp_path):
-    cls, why = estimate_cmd._robust_estimator()
-    if cls is None:
-        pytest.skip(why)
+def test_robust_round_trip(simulated, tmp_path):
     sc, records, root = simulated
     out = _simulate(root, "csv")
     assert main(["estimate", "--job", str(out / "job.toml"), "--out", str(tmp_path / "r"),
@@ -419,20 +415,6 @@ def _umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def test_robust_requested_but_missing(files, capsys, monkeypatch):
-    monkeypatch.setattr(estimate_cmd, "_robust_estimator", lambda: (None, "estimator.robust is not in this version"))
-    assert main(["estimate", str(files / "pass_1.csv"), str(files / "pass_2.csv"), "--vehicle",
-                 str(files / "vehicle.toml"), "--mass", "1000", "1100", "--out", str(files / "out"),
-                 "--estimator", "robust"]) == 2
-    assert "--estimator paper" in capsys.readouterr().err
-    assert main(["estimate", str(files / "pass_1.csv"), str(files / "pass_2.csv"), "--vehicle",
-                 str(files / "vehicle.toml"), "--mass", "1000", "1100", "--out", str(files / "out"),
-                 "--no-figure"]) == 0                                # auto falls back, and says so
-    notes = json.loads((files / "out" / "summary.json").read_text())["estimator"]["notes"]
-    assert notes and "paper" in notes[0]
-    assert math.isnan(float((files / "out" / "profile.csv").read_text().splitlines()[1].split(",")[2]))
 
 
 # --------------------------------------------------------------------------------------------

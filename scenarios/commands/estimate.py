@@ -6,10 +6,10 @@
 Pass, vehicle and job files are described in :mod:`scenarios.fielddata`, which reads and checks
 them (every error names the file, the column and the problem; nothing is written on an error).
 
-Estimator: ``estimator.robust`` (issue 7) when it exists and offers ``RobustEstimator`` (see
-:func:`_robust_estimator` for the interface this command calls), otherwise the paper's
-estimator (``estimator.DoublePassEstimator``, exactly two passes, combined sample by sample)
-with a zero initial state: the vehicle at rest and in static equilibrium at the first sample.
+Estimator: ``estimator.robust.RobustEstimator`` (the default: any number of passes, unknown
+initial state, an uncertainty band), or with ``--estimator paper`` the paper's estimator
+(``estimator.DoublePassEstimator``, exactly two passes, combined sample by sample) with a zero
+initial state: the vehicle at rest and in static equilibrium at the first sample.
 That leaves the estimate offset by the (unknown) roughness under the wheel at the first sample;
 the slope, the PSD and the class do not depend on it.
 
@@ -65,7 +65,8 @@ def add_arguments(p):
     p.add_argument("--band", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
                    help="roughness wavelength band [m] (default 0.5 10)")
     p.add_argument("--estimator", choices=("auto", "robust", "paper"), default="auto",
-                   help="auto (default): estimator.robust if available, else the paper's")
+                   help="auto (default) = robust: estimator.robust.RobustEstimator; paper: the paper's "
+                        "two-pass estimator")
     p.add_argument("--out", default="results/estimate", help="output folder (default results/estimate)")
     p.add_argument("--json", metavar="PATH", help="also write the summary here")
     p.add_argument("--no-figure", action="store_true", help="skip profile.png")
@@ -109,28 +110,6 @@ class FieldEstimate:
 # --------------------------------------------------------------------------------------------
 # estimators
 
-def _robust_estimator():
-    """``estimator.robust.RobustEstimator`` (issue 7) if it exists, else (None, why not).
-
-    Called as ``RobustEstimator(k_v, c_v, span_m, band_m=...)`` and
-    ``.estimate(accelerations, masses_kg, speeds_m_s, sampling_rate_hz, positions_m=...)`` with
-    one entry per pass (positions from the left support); the result's ``x``,
-    ``roughness_band``, ``lower_band``, ``upper_band`` (the band-limited estimate and its
-    uncertainty band), ``roughness`` (full resolution, for the PSD), ``bridge`` and
-    ``noise_std_band`` are used.
-    """
-    try:
-        from estimator import robust
-    except ModuleNotFoundError as exc:
-        if exc.name == "estimator.robust":
-            return None, "estimator.robust is not in this version (issue 7)"
-        raise
-    cls = getattr(robust, "RobustEstimator", None)
-    if cls is None:
-        return None, "estimator.robust offers no RobustEstimator (the interface this command calls)"
-    return cls, ""
-
-
 def _on_bridge(x, span_m):
     """``estimator.on_bridge`` with a millionth of a sample's tolerance: measured positions (or
     ones integrated from a speed column) carry rounding at the supports."""
@@ -149,7 +128,7 @@ def _paper(job) -> dict:
     where = job.job_source or "the command line"
     if len(job.passes) != 2:
         raise ValueError(f"{where}: {len(job.passes)} passes; the paper's estimator takes exactly "
-                         f"two (estimator.robust, issue 7, combines more)")
+                         f"two (the default robust estimator combines more)")
     p1, p2 = job.passes
     fs = p1.sampling_rate_hz
     if abs(p2.sampling_rate_hz - fs) > 1e-3 * fs:
@@ -166,7 +145,7 @@ def _paper(job) -> dict:
                          f"{p1.source} by up to {drift.max():.3g} m (mean speeds "
                          f"{p1.speed_m_s:.6g} and {p2.speed_m_s:.6g} m/s); the paper's estimator "
                          f"combines the passes sample by sample and needs them at the same positions "
-                         f"to half a sample ({0.5 * dx:.3g} m); estimator.robust (issue 7) aligns "
+                         f"to half a sample ({0.5 * dx:.3g} m); the default robust estimator aligns "
                          f"passes by position")
     warnings = []
     for p, i in ((p1, i1), (p2, i2)):
@@ -265,8 +244,8 @@ def _pass_pairs(job, x_bridge) -> list[dict]:
 def estimate(job, method: str = "auto") -> FieldEstimate:
     """Estimate the profile from a checked :class:`scenarios.fielddata.FieldJob`.
 
-    ``method``: ``"auto"`` (the robust estimator if available, else the paper's), ``"robust"``
-    or ``"paper"``.
+    ``method``: ``"auto"`` or ``"robust"`` (:class:`estimator.robust.RobustEstimator`), or
+    ``"paper"``.
     """
     import numpy as np
 
@@ -274,16 +253,11 @@ def estimate(job, method: str = "auto") -> FieldEstimate:
 
     if method not in ("auto", "robust", "paper"):
         raise ValueError(f"estimator must be auto, robust or paper; got {method!r}")
-    notes = []
-    cls = None
-    if method != "paper":
-        cls, why = _robust_estimator()
-        if cls is None:
-            if method == "robust":
-                raise ValueError(f"--estimator robust: {why}; use --estimator paper")
-            notes.append(f"{why}: used the paper's estimator")
-    out = _robust(job, cls) if cls is not None else _paper(job)
-    out["info"]["notes"] = notes
+    if method == "paper":
+        out = _paper(job)
+    else:
+        from estimator.robust import RobustEstimator
+        out = _robust(job, RobustEstimator)
     x, rough = out["x"], out["roughness"]
     on = _on_bridge(x, job.vehicle.span_m)
     xb, rb = x[on], rough[on]
