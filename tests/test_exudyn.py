@@ -224,6 +224,16 @@ def test_a_finer_solver_step_is_honoured():
         _engine().simulate(dataclasses.replace(sc, solver_step_s=3e-4), 0)
 
 
+def test_crosscheck_convergence_study_covers_exudyn():
+    """`vbi crosscheck --convergence` steps Exudyn at the sensor step and half of it: halving the
+    step brings the (extrapolated) acceleration at least 4x closer to the reference engine."""
+    from scenarios.commands import crosscheck
+
+    rows = crosscheck._convergence({"exudyn": _engine()}, progress_factory=None)
+    assert [r["step_s"] for r in rows] == pytest.approx([1e-3, 5e-4])
+    assert rows[0]["acc"] < TOL and rows[1]["acc"] < rows[0]["acc"] / 4
+
+
 # ---------------------------------------------------------------------------------- estimator
 def _err2(sc, records) -> float:
     est = estimate_from_records(sc, records)

@@ -133,9 +133,10 @@ def _convergence(engs, progress_factory):
     ref = engines.get("reference").simulate(sc, 0)
     rows = []
     for name, eng in engs.items():
-        base = getattr(eng, "default_step_s", None)
-        if name == "reference" or base is None:
+        if name == "reference":
             continue
+        # an engine without a default step of its own steps once per sensor sample
+        base = getattr(eng, "default_step_s", None) or 1.0 / sc.sensor.sampling_rate_hz
         for factor in (4.0, 2.0, 1.0, 0.5):
             step = base * factor
             if step > 1.0 / sc.sensor.sampling_rate_hz:
