@@ -27,7 +27,8 @@ input):
     h_i: q'' + 2 xi_i w_i q' + w_i^2 q = input,  w_i = i^2 w_1,  theta = 2 / (bridge mass).
 
 Passes are aligned by position on a common grid (their own samples when the speeds are equal;
-cubic interpolation otherwise), and passes with the same mass and positions are averaged first
+otherwise local 8-point Lagrange interpolation, ``estimator.interp``: its error in the band is
+far below a cubic spline's), and passes with the same mass and positions are averaged first
 (everything is linear in the acceleration, so this is exact and N passes cost two).
 
 theta, f1 = w_1 / (2 pi) and xi are the bridge's unknowns. The pass deviations D_j = w_j - mean(w)
@@ -75,12 +76,17 @@ import numpy as np
 
 from .band import DEFAULT_BAND_M, band_limit, check_band
 from .filters import lfilter
+from .interp import LagrangeInterpolator
 from .numerics import DEFAULT_ORDER, integrate
 
 __all__ = ["RobustEstimator", "RobustEstimate", "wheel_profile", "bridge_regressor",
            "BRIDGE_MODELS"]
 
 GRAVITY = 9.81
+
+#: Stencil of the local Lagrange interpolation that aligns unequal passes on the common grid
+#: (``estimator.interp``): 8 points, relative error ~ 43 (omega h)^8 / 8!, ~1e-10 in the band.
+REGRID_POINTS = 8
 
 #: How the bridge's own deflection is handled: identified and shrunk by its uncertainty ("auto"),
 #: identified and used as is ("full"), or ignored, i.e. the plain average of the passes ("off").
@@ -693,11 +699,28 @@ class RobustEstimator:
         m = int(math.floor((hi - lo) / dx + 1e-9)) + 1
         return lo + dx * np.arange(m), None
 
-    def _to_grid(self, grid, maps, j, xj, v):
+    @staticmethod
+    def _regridders(grid, maps, xs):
+        """Per pass, the map of a signal at its samples onto the common grid: its own samples
+        (a slice) on equal grids, else a local Lagrange interpolator, built once per distinct
+        set of positions (the search re-grids every regressor through it).
+
+        The interpolant is the degree-7 polynomial through the 8 nearest samples. Its error
+        is ~ 43 (omega h)^8 / 8! of a component: ~1e-10 in the band (wavelengths >= 0.5 m on
+        ~1 cm samples), against ~7e-7 for the not-a-knot cubic spline used before; and ~1e-7
+        for the rough profile's components down to ~0.2 m, whose error the beat of the pass's
+        and the grid's spacings folds into the band (3e-5 for the spline; ``estimator.interp``).
+        On noise-free passes 3 % apart in speed the spline's error was most of the pass-to-pass
+        residual. The common grid lies within every pass's range (``_grid``); at the ends of
+        a pass the stencil shifts inwards (never extrapolates)."""
         if maps is not None:
-            return v[maps[j]]
-        from scipy import interpolate  # lazy, and only when the passes need re-gridding
-        return interpolate.make_interp_spline(xj, v, k=3)(grid)
+            return [lambda v, sl=sl: v[sl] for sl in maps]
+        ops = []
+        for j, x in enumerate(xs):
+            same = next((ops[i] for i in range(j) if xs[i] is x
+                         or (xs[i].size == x.size and np.array_equal(xs[i], x))), None)
+            ops.append(same if same is not None else LagrangeInterpolator(x, grid, REGRID_POINTS))
+        return ops
 
     @staticmethod
     def _groups(masses, fs, xs):
@@ -720,6 +743,7 @@ class RobustEstimator:
         k, c = self.stiffness_N_m, self.damping_N_s_m
         n = len(accs)
         grid, maps = self._grid(xs)
+        to_grid = self._regridders(grid, maps, xs)
         dx = grid[1] - grid[0]
         band = self.band_m
         # the fitted samples: those at least settle_m from the start (the grid increases, so
@@ -728,8 +752,7 @@ class RobustEstimator:
         B = lambda v: band_limit(grid, v, band)                                   # noqa: E731
 
         # per-pass wheel profiles on the common grid
-        w = np.array([self._to_grid(grid, maps, j, xs[j],
-                                    wheel_profile(accs[j], fs[j], masses[j], k, c, self.integration_order))
+        w = np.array([to_grid[j](wheel_profile(accs[j], fs[j], masses[j], k, c, self.integration_order))
                       for j in range(n)])
         groups = self._groups(masses, fs, xs)
         ng = len(groups)
@@ -739,7 +762,7 @@ class RobustEstimator:
         g_mass = masses[rep]
         g_fs = fs[rep]
         g_x = [xs[j] for j in rep]
-        g_maps = None if maps is None else [maps[j] for j in rep]
+        g_to_grid = [to_grid[j] for j in rep]
         g_w = np.array([w[g].mean(axis=0) for g in groups])
         wbar = w.mean(axis=0)
         sw = np.sqrt(cnt)                                   # row weights of the group means
@@ -772,7 +795,7 @@ class RobustEstimator:
         nuisance_band = []                  # per group: its band-limited nuisance columns
         for i in range(ng):
             tt = np.arange(g_acc[i].size) / g_fs[i]
-            nuisance_band.append([B(self._to_grid(grid, g_maps, i, g_x[i], shape))
+            nuisance_band.append([B(g_to_grid[i](shape))
                                   for shape in (np.exp(-k / c * tt), tt)])
             for nb in nuisance_band[i]:
                 col = np.zeros((ng, grid.size))
@@ -788,8 +811,7 @@ class RobustEstimator:
         deck = _DeckRegressors(g_acc, g_mass, g_x, g_fs, self.span_m, self.n_modes)
 
         def regressors(f1, xi):
-            return np.array([self._to_grid(grid, g_maps, i, g_x[i], ci)
-                             for i, ci in enumerate(deck(f1, xi))])
+            return np.array([g_to_grid[i](ci) for i, ci in enumerate(deck(f1, xi))])
 
         def prepare(f1, xi):
             """Mean regressor, band-limited group deviations and their weighted whitened rows."""

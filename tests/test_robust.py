@@ -77,6 +77,49 @@ def test_passes_3_percent_apart_combine_as_well_as_equal_speeds(paper_case):
     assert np.allclose(meas.roughness_band, pos.roughness_band, atol=1e-9)
 
 
+def test_unequal_passes_regridded_as_by_the_cubic_spline(paper_case, monkeypatch):
+    # the 8-point Lagrange re-gridding (estimator.interp) against the not-a-knot cubic spline it
+    # replaced (scipy.interpolate.make_interp_spline(x, v, k=3)): the same estimate to the
+    # spline's own error, and a smaller pass-to-pass residual (the spline's error folded into
+    # the band was most of it on noise-free passes)
+    interpolate = pytest.importorskip("scipy.interpolate")
+    sc, (r1, _, r3) = paper_case
+    lagrange = _estimate([r1.acc, r3.acc], [1000.0, 1100.0], [10.0, 10.3])
+
+    def spline_regridders(grid, maps, xs):
+        assert maps is None
+        return [lambda v, x=x: interpolate.make_interp_spline(x, v, k=3)(grid) for x in xs]
+
+    monkeypatch.setattr(RobustEstimator, "_regridders", staticmethod(spline_regridders))
+    spline = _estimate([r1.acc, r3.acc], [1000.0, 1100.0], [10.0, 10.3])
+    assert np.array_equal(lagrange.x, spline.x)
+    on = estimator.on_bridge(lagrange.x, L)
+    assert _rel_rms(lagrange.roughness_band[on], spline.roughness_band[on]) < 1e-4   # 6e-6
+    for key, rel in (("frequency_hz", 1e-4), ("damping_ratio", 1e-3), ("theta", 1e-4)):
+        assert lagrange.bridge[key] == pytest.approx(spline.bridge[key], rel=rel)
+    assert abs(_band_err2(lagrange, sc) - _band_err2(spline, sc)) < 1e-5               # 1e-6
+    assert lagrange.noise_std_band < 0.7 * spline.noise_std_band                       # 0.43
+
+
+def test_unequal_passes_need_no_scipy():
+    # re-gridding is numpy only: an estimate from passes at different speeds (and measured,
+    # non-uniform positions) imports no scipy module
+    import subprocess
+    import sys
+    code = (
+        "import sys, numpy as np\n"
+        "from estimator import RobustEstimator\n"
+        "rng = np.random.default_rng(0)\n"
+        "t = np.arange(4000) / 500.0\n"
+        "x2 = -10.0 + 5.0 * t + 0.2 * np.sin(t)\n"
+        "accs = [rng.standard_normal(4000), rng.standard_normal(4000)]\n"
+        "RobustEstimator(5e4, 5000.0, 25.0).estimate(accs, [1000.0, 1100.0], [5.0, 5.2], 500.0,\n"
+        "    start_positions_m=-10.0, positions_m=[None, x2])\n"
+        "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 def test_any_number_of_passes_and_masses(paper_case):
     sc, (r1, r2, r3) = paper_case
     est = _estimate([r1.acc, r2.acc, r3.acc], [1000.0, 1100.0, 1100.0], [10.0, 10.0, 10.3])
