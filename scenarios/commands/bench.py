@@ -31,7 +31,9 @@ def _median_time(fn, repeats):
 def _estimate_rows(repeats) -> list[dict]:
     """`vbi estimate` on two 10,001-sample passes (the paper's class C case with a 70 m approach,
     written by `vbi simulate`), start-up included, as a user runs it: the default outputs, then
-    in one process (--serial), then the estimate alone."""
+    in one process (--serial), then the estimate alone; and on passes at 10 and 10.3 m/s (whose
+    samples are at different positions, so the estimator re-grids them: the field-data case)."""
+    import contextlib
     import dataclasses
 
     import scenarios
@@ -39,22 +41,28 @@ def _estimate_rows(repeats) -> list[dict]:
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        sc = dataclasses.replace(scenarios.paper("C", seed=1), approach_length_m=70.0)
-        scenarios.save(sc, os.path.join(tmp, "sc.toml"))
-        passes = os.path.join(tmp, "passes")
-        with open(os.devnull, "w") as devnull:
-            import contextlib
-            with contextlib.redirect_stdout(devnull):
-                main(["simulate", os.path.join(tmp, "sc.toml"), "--out", passes])
-        base = [sys.executable, "-m", "scenarios.cli", "estimate", "--job",
-                os.path.join(passes, "job.toml"), "--out", os.path.join(tmp, "out")]
-        for label, extra, target in (
-                ("vbi estimate, two 10,001-sample passes (robust; CSV, PNG, Rerun, JSON)", [], 1.0),
-                ("  the same with --serial (figure and recording in one process)", ["--serial"], None),
-                ("  the same with --no-figure --no-rerun", ["--no-figure", "--no-rerun"], None)):
+        paper = dataclasses.replace(scenarios.paper("C", seed=1), approach_length_m=70.0)
+        cases = {"equal": paper,
+                 "speeds": dataclasses.replace(paper, passes=(scenarios.Pass(10.0, 0.0),
+                                                              scenarios.Pass(10.3, 100.0)))}
+        jobs = {}
+        for key, sc in cases.items():
+            scenarios.save(sc, os.path.join(tmp, f"{key}.toml"))
+            with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+                main(["simulate", os.path.join(tmp, f"{key}.toml"), "--out", os.path.join(tmp, key)])
+            jobs[key] = os.path.join(tmp, key, "job.toml")
+        for key, label, extra, target in (
+                ("equal", "vbi estimate, two 10,001-sample passes (robust; CSV, PNG, Rerun, JSON)", [], 1.0),
+                ("equal", "  the same with --serial (figure and recording in one process)", ["--serial"], None),
+                ("equal", "  the same with --no-figure --no-rerun", ["--no-figure", "--no-rerun"], None),
+                ("speeds", "  passes at 10 and 10.3 m/s (re-gridded; all outputs)", [], 1.0),
+                ("speeds", "  passes at 10 and 10.3 m/s, --no-figure --no-rerun",
+                 ["--no-figure", "--no-rerun"], None)):
+            cmd = [sys.executable, "-m", "scenarios.cli", "estimate", "--job", jobs[key], "--out",
+                   os.path.join(tmp, "out")] + extra
+
             def once():
-                subprocess.run(base + extra, check=True, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+                subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             rows.append({"figure": label, "seconds": _median_time(once, repeats), "target_s": target})
     return rows
 
