@@ -167,6 +167,19 @@ def test_robust_round_trip(simulated, tmp_path):
     assert summary["estimator"]["name"] == "robust" and summary["uncertainty"]["available"]
     assert summary["iso8608"]["class"] == "C"
     _check_recording(tmp_path / "r" / "estimate.rrd", tmp_path / "r", summary, records)
+    # the recording's curves against the engine's truth: the bridge term the estimator removed is
+    # the band-limited deck deflection under the wheel, each pass's wheel profile its contact
+    # point's displacement w = u_b + R (band-limited: the unknown initial state drops out)
+    from estimator import band_limit
+    from viz import rerun as vr
+
+    curves = vr.read_recording(tmp_path / "r" / "estimate.rrd")
+    rel = lambda a, b: float(np.sqrt(np.mean((a - b) ** 2) / np.mean(b ** 2)))      # noqa: E731
+    for k, r in enumerate(records):                   # band-limited over the whole record
+        deflection = np.interp(x, r.x, band_limit(r.x, r.truth["bridge_disp"], (0.5, 10.0)))
+        contact = np.interp(x, r.x, band_limit(r.x, r.truth["contact_disp"], (0.5, 10.0)))
+        assert rel(curves["/curves/bridge_term"]["Scalars:scalars"], deflection) < 0.08   # 0.03-0.04
+        assert rel(curves[f"/curves/wheel_profile_pass_{k + 1}"]["Scalars:scalars"], contact) < 1e-5
 
 
 def test_command_line_passes_units_and_speed_give_the_same_estimate(simulated, tmp_path):

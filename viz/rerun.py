@@ -491,6 +491,8 @@ ESTIMATE_ENTITIES = {
     "/profile/band_lower": "the lower end of its uncertainty band [m] (absent when there is none)",
     "/profile/band_upper": "the upper end of its uncertainty band [m] (absent when there is none)",
     "/passes/acceleration/pass_k": "pass k's measured acceleration [m/s²], on both timelines",
+    "/curves/<name>": "further curves over x [m] (``curves``): the bridge term the estimator "
+                      "removed, each pass's band-limited wheel profile",
     "/psd/estimate": "the estimate's displacement PSD Gd [m³] (points of a log-log plot, see "
                      ":func:`psd_plot_coordinates`)",
     "/psd/iso_w2": "the ISO 8608 fit at w = 2 (which gives the class)",
@@ -500,7 +502,7 @@ ESTIMATE_ENTITIES = {
     "/psd/axes": "the plot's frame and decade ticks (and their labels)",
     "/summary": "the summary as a Markdown document (the JSON summary's main facts)",
 }
-def save_estimate(path, *, x, roughness, lower, upper, passes, summary,
+def save_estimate(path, *, x, roughness, lower, upper, passes, summary, curves=None,
                   application_id: str = ESTIMATE_APPLICATION_ID, recording_id: str | None = None,
                   blueprint=None) -> Path:
     """Write a field estimate (``vbi estimate``) as one Rerun recording at ``path``, atomically.
@@ -518,6 +520,9 @@ def save_estimate(path, *, x, roughness, lower, upper, passes, summary,
     summary : dict
         ``vbi estimate``'s JSON summary: its ``iso8608`` section (PSD bins, fits, Table 1) is
         drawn, its main facts go into ``/summary`` and the recording properties.
+    curves : dict, optional
+        Further named curves over ``x`` [m] (e.g. ``bridge_term``, ``wheel_profile_pass_1``),
+        logged under ``/curves/<name>`` on ``position``.
     application_id : str
     recording_id : str, optional
         Default: a digest of the data, so that the same estimate written twice gives files that
@@ -558,18 +563,27 @@ def save_estimate(path, *, x, roughness, lower, upper, passes, summary,
             raise ValueError(f"passes[{k}]: t, x and acc must be 1-D arrays of one length")
         checked.append({"name": str(p.get("name", _pass_name(k))), "t": t, "x": px, "acc": acc,
                         "mass_kg": float(p["mass_kg"])})
+    extra = {}
+    for name, v in (curves or {}).items():
+        v = np.asarray(v, dtype=float)
+        if not (isinstance(name, str) and name.replace("_", "").isalnum()):
+            raise ValueError(f"curves: names must be letters, digits and _; got {name!r}")
+        if v.shape != x.shape:
+            raise ValueError(f"curves[{name!r}] must have the shape of x {x.shape}; got {v.shape}")
+        extra[name] = v
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if blueprint is None:
         blueprint = estimate_blueprint(float(x[0]), float(x[-1]), n_passes=len(checked))
     if recording_id is None:
         h = hashlib.sha256()
-        for v in (x, *cols.values(), *(p[key] for p in checked for key in ("t", "x", "acc"))):
+        for v in (x, *cols.values(), *extra.values(),
+                  *(p[key] for p in checked for key in ("t", "x", "acc"))):
             h.update(np.ascontiguousarray(v).tobytes())
-        h.update(json.dumps(_jsonable(summary), sort_keys=True).encode())
+        h.update(json.dumps([_jsonable(summary), sorted(extra)], sort_keys=True).encode())
         recording_id = f"estimate-{h.hexdigest()[:16]}"
     return _write(path, application_id, recording_id, blueprint,
-                  lambda rec: _log_estimate(rec, x, cols, checked, summary))
+                  lambda rec: _log_estimate(rec, x, cols, checked, summary, extra))
 
 
 def estimate_blueprint(x_start_m: float = 0.0, x_end_m: float = 25.0, *, n_passes: int = 2):
@@ -584,8 +598,12 @@ def estimate_blueprint(x_start_m: float = 0.0, x_end_m: float = 25.0, *, n_passe
     axis = _position_axis(lo, hi)
     return rrb.Blueprint(
         rrb.Vertical(
-            rrb.TimeSeriesView(origin="/profile", name="estimated roughness R [m] (and band)",
-                               axis_x=axis),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(origin="/profile", name="estimated roughness R [m] (and band)",
+                                   axis_x=axis),
+                rrb.TimeSeriesView(origin="/curves", name="bridge term removed, passes' wheel "
+                                                          "profiles (band-limited) [m]", axis_x=axis),
+            ),
             rrb.Horizontal(
                 rrb.TimeSeriesView(origin="/passes/acceleration",
                                    name=f"measured accelerations, {n_passes} passes [m/s²]",
@@ -600,7 +618,7 @@ def estimate_blueprint(x_start_m: float = 0.0, x_end_m: float = 25.0, *, n_passe
     )
 
 
-def _log_estimate(rec, x, cols, passes, summary) -> None:
+def _log_estimate(rec, x, cols, passes, summary, curves) -> None:
     import rerun as rr
 
     iso = summary["iso8608"]
@@ -622,6 +640,10 @@ def _log_estimate(rec, x, cols, passes, summary) -> None:
         rec.log(entity, rr.SeriesLines(names=label, colors=[color], widths=2.0 if name == "roughness" else 1.0),
                 static=True)
         rec.send_columns(entity, indexes=pos, columns=rr.Scalars.columns(scalars=values))
+    for k, (name, values) in enumerate(curves.items()):
+        rec.log(f"/curves/{name}", rr.SeriesLines(names=name.replace("_", " "),
+                                                  colors=[_color(k)], widths=1.0), static=True)
+        rec.send_columns(f"/curves/{name}", indexes=pos, columns=rr.Scalars.columns(scalars=values))
     for k, p in enumerate(passes):
         entity = f"/passes/acceleration/{_pass_name(k)}"
         rec.log(entity, rr.SeriesLines(names=f"pass {k + 1}: {p['name']} ({p['mass_kg']:g} kg)",
@@ -686,7 +708,7 @@ def _log_psd(rec, iso) -> None:
         if name.startswith("class"):                       # at the right end, outside the frame
             label_pos.append([x_hi + 0.3, pts[1, 1]])
         else:                                              # stacked above the frame
-            label_pos.append([0.5 * (x_lo + x_hi), -y_hi - 0.35 * (len(label_pos) + 1)])
+            label_pos.append([0.5 * (x_lo + x_hi), -y_hi - 0.6 * (len(label_pos) + 1)])
         label_text.append(label)
         label_color.append(color)
     if label_pos:

@@ -94,6 +94,10 @@ class FieldEstimate:
         Truth-free pass-to-pass metrics.
     iso : estimator.iso8608.Iso8608Fit
     warnings : list of str
+    curves : dict
+        Further named curves over ``x`` [m] for inspection (in the Rerun recording): the bridge
+        term the estimator removed and, for the robust estimator, each pass's band-limited wheel
+        profile.
     """
 
     x: object
@@ -105,6 +109,7 @@ class FieldEstimate:
     consistency: dict
     iso: object
     warnings: list
+    curves: dict = dataclasses.field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,8 +190,10 @@ def _paper(job) -> dict:
                              "is offset by the roughness under the wheel at the first sample",
             "samples": int(n), "start_index": [i1, i2], "profile": "full resolution (the paper's "
             "estimate as it is)"}
+    curves = {"bridge_term": bridge_term}
     return {"x": x, "roughness": res.roughness, "psd_roughness": res.roughness, "lower": None,
-            "upper": None, "info": info, "consistency": consistency, "warnings": warnings}
+            "upper": None, "info": info, "consistency": consistency, "warnings": warnings,
+            "curves": curves}
 
 
 def _robust(job, cls) -> dict:
@@ -197,6 +204,12 @@ def _robust(job, cls) -> dict:
     res = est.estimate([p.acc for p in job.passes], [p.mass_kg for p in job.passes],
                        [p.speed_m_s for p in job.passes], [p.sampling_rate_hz for p in job.passes],
                        positions_m=[p.x for p in job.passes])
+    from estimator import band_limit
+
+    x = np.asarray(res.x, float)
+    curves = {"bridge_term": np.asarray(res.bridge_term_band, float)}
+    for k, w in enumerate(res.wheel_profiles):
+        curves[f"wheel_profile_pass_{k + 1}"] = band_limit(x, w, job.band_m)
     info = {"name": "robust", "implementation": f"{cls.__module__}.{cls.__qualname__}",
             "profile": f"band-limited to {job.band_m[0]:g}-{job.band_m[1]:g} m (offset and trend "
                        f"are unobservable without the initial state)",
@@ -205,10 +218,10 @@ def _robust(job, cls) -> dict:
     consistency = {"noise_std_band_m": res.noise_std_band,
                    "noise_definition": "standard deviation of one pass's band-limited wheel profile "
                                        "about the passes' mean (pass-to-pass residuals)"}
-    return {"x": np.asarray(res.x, float), "roughness": np.asarray(res.roughness_band, float),
+    return {"x": x, "roughness": np.asarray(res.roughness_band, float),
             "psd_roughness": np.asarray(res.roughness, float),
             "lower": np.asarray(res.lower_band, float), "upper": np.asarray(res.upper_band, float),
-            "info": info, "consistency": consistency, "warnings": []}
+            "info": info, "consistency": consistency, "warnings": [], "curves": curves}
 
 
 def _pass_pairs(job, x_bridge) -> list[dict]:
@@ -279,9 +292,10 @@ def estimate(job, method: str = "auto") -> FieldEstimate:
     consistency = dict(out["consistency"])
     consistency["pass_pairs"] = _pass_pairs(job, xb)
     warnings = [w for p in job.passes for w in p.info.get("warnings", [])] + out["warnings"]
+    curves = {name: np.asarray(v, float)[on] for name, v in out["curves"].items()}
     return FieldEstimate(x=xb, roughness=rb, lower=lower, upper=upper, estimator=out["info"],
                          uncertainty=uncertainty, consistency=consistency, iso=iso,
-                         warnings=warnings)
+                         warnings=warnings, curves=curves)
 
 
 # --------------------------------------------------------------------------------------------
@@ -401,7 +415,7 @@ def recording_arguments(result: FieldEstimate, job, summary: dict) -> dict:
     passes = [{"name": Path(p.source).name, "t": p.t - p.t[0], "x": p.x, "acc": p.acc,
                "mass_kg": p.mass_kg} for p in job.passes]
     return {"x": result.x, "roughness": result.roughness, "lower": result.lower,
-            "upper": result.upper, "passes": passes, "summary": summary}
+            "upper": result.upper, "passes": passes, "summary": summary, "curves": result.curves}
 
 
 def summary(job, result: FieldEstimate) -> dict:
