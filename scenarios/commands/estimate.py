@@ -319,7 +319,7 @@ def figure_png(result: FieldEstimate, title: str) -> bytes:
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter, NullLocator
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
     from scenarios.roughness import ISO_CLASSES, iso_class_limits
 
@@ -360,14 +360,16 @@ def figure_png(result: FieldEstimate, title: str) -> bytes:
     ax2.set_title(f"ISO 8608 (paper Table 1 limits in grey), band {iso.band_m[0]:g}-"
                   f"{iso.band_m[1]:g} m", fontsize=10, y=1.0)
     ax2.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax2.xaxis.set_minor_formatter(FuncFormatter(      # label 0.2, 0.5, 2, 5 ... only
-        lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else ""))
+    # minor ticks at 2 and 5 times the decades only, labelled (each tick costs layout time)
+    decades = range(math.floor(math.log10(n[0])) - 1, math.ceil(math.log10(n[-1])) + 1)
+    ax2.xaxis.set_minor_locator(FixedLocator([k * 10.0 ** d for d in decades for k in (2, 5)]))
+    ax2.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax2.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))   # no mathtext
     ax2.yaxis.set_minor_locator(NullLocator())
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8, loc="lower left")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=110, pil_kwargs={"compress_level": 1})    # fast zlib
     return buf.getvalue()
 
 
@@ -461,10 +463,6 @@ def run(args) -> int:
     names = {col: getattr(args, f"mat_{col}") for col in _UNIT_COLUMNS if getattr(args, f"mat_{col}")}
     options = fielddata.ReadOptions(units=units, mat_names=names, resample=args.resample,
                                     remove_gravity=args.remove_gravity)
-    job = fielddata.load(args.passes, job=args.job, vehicle=args.vehicle, masses_kg=args.mass,
-                         added_masses_kg=args.added_mass, speed_m_s=args.speed, band_m=args.band,
-                         options=options)
-    band = job.band_m
     out = Path(args.out)
     files = {out / "profile.csv": None}
     outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json"),
@@ -472,13 +470,18 @@ def run(args) -> int:
                "rerun_rrd": None if args.no_rerun else str(out / "estimate.rrd")}
     helpers = {}
     try:
-        # the figure's and the recording's imports (~0.3 s each) run in helper processes
-        # while the estimate is computed (see scenarios.forked; --serial: all in this process)
+        # the figure's and the recording's imports (~0.3 s each) run in helper processes while
+        # the passes are read and the estimate is computed (see scenarios.forked; --serial: all
+        # in this process); a bad input stops them unused
         if not args.no_figure:
             helpers["figure_png"] = Helper(_prepare_figure, _draw_figure, parallel=not args.serial)
         if not args.no_rerun:
             helpers["rerun_rrd"] = Helper(_prepare_recording, _recording_bytes,
                                           parallel=not args.serial)
+        job = fielddata.load(args.passes, job=args.job, vehicle=args.vehicle, masses_kg=args.mass,
+                             added_masses_kg=args.added_mass, speed_m_s=args.speed,
+                             band_m=args.band, options=options)
+        band = job.band_m
         result = estimate(job, args.estimator)
         data = summary(job, result)
         files[out / "profile.csv"] = profile_csv_text(result)
