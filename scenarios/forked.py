@@ -117,9 +117,12 @@ class Helper:
         if self._pid is None:
             self._payload = payload
             return
-        with os.fdopen(self._send, "wb") as fh:
-            self._send = None
-            pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        fd, self._send = self._send, None
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        except BrokenPipeError:          # the helper is gone; result() reports how it ended
+            pass
 
     def result(self):
         """The helper's result; its exception is raised here as :class:`HelperError`."""
@@ -134,7 +137,9 @@ class Helper:
         _, status = os.waitpid(self._pid, 0)
         self._pid = None
         if not data:
-            raise HelperError(f"the helper process ended without a result (wait status {status})")
+            how = (f"killed by {signal.Signals(os.WTERMSIG(status)).name}" if os.WIFSIGNALED(status)
+                   else f"exit status {os.WEXITSTATUS(status)}")
+            raise HelperError(f"the helper process ended without a result ({how})")
         out = pickle.loads(data)
         if out[0] != "ok":
             raise HelperError(f"{out[1]}\n--- in the helper process:\n{out[2]}")

@@ -83,6 +83,15 @@ _CHILD_SCRIPT = textwrap.dedent('''
         h.result()
     except HelperError as exc:
         print(json.dumps({"prepare_error": str(exc)}))
+    import signal, time
+    h = Helper(prepare, finish)
+    os.kill(h._pid, signal.SIGKILL)                 # the helper dies before its input arrives
+    time.sleep(0.2)
+    h.submit(list(range(100000)))
+    try:
+        h.result()
+    except HelperError as exc:
+        print(json.dumps({"killed": str(exc)}))
     h = Helper(prepare, finish)
     pid = h._pid
     h.cancel()                                      # before submit: the child is reaped
@@ -114,4 +123,5 @@ def test_forked_helper_in_a_single_threaded_process():
     assert not run["parent_prepared"]
     assert "ValueError: bad payload 'boom'" in lines[2]["error"]
     assert "ZeroDivisionError" in lines[3]["prepare_error"]
-    assert lines[4] == {"cancelled_alive": False}
+    assert "ended without a result (killed by SIGKILL)" in lines[4]["killed"]
+    assert lines[5] == {"cancelled_alive": False}
