@@ -25,6 +25,11 @@ where the bridge's left support is in that coordinate::
     [bridge]
     span_m = 25.0
     start_m = 20.0            # position of the left support along the record [m]
+    # optional, what is known of the bridge (e.g. from a modal test); the robust estimator
+    # otherwise identifies them from the passes (``vbi estimate --bridge-frequency`` etc. too):
+    # frequency_hz = 2.08     # first bending frequency f1 [Hz]
+    # damping_ratio = 0.02    # its damping ratio
+    # mass_kg = 120000.0      # total mass of the span [kg]
 
 A **job file** names the vehicle file and the passes with their masses (total ``mass_kg``, or
 ``added_mass_kg`` on top of m_v) and optionally per-pass ``speed_m_s`` and ``bridge_start_m``;
@@ -199,7 +204,10 @@ class PassData:
 
 @dataclasses.dataclass(frozen=True)
 class VehicleFile:
-    """The vehicle and bridge file: m_v, k_v, c_v [SI], the span and its start along the record."""
+    """The vehicle and bridge file: m_v, k_v, c_v [SI], the span and its start along the record,
+    and what is known of the bridge (optional: its first frequency [Hz], damping ratio and total
+    mass [kg], e.g. from a modal test or drawings; the robust estimator then need not identify
+    them from the passes)."""
 
     mass_kg: float
     stiffness_N_m: float
@@ -207,10 +215,38 @@ class VehicleFile:
     span_m: float
     start_m: float
     source: str = "vehicle"
+    bridge_frequency_hz: float | None = None
+    bridge_damping_ratio: float | None = None
+    bridge_mass_kg: float | None = None
 
     def to_dict(self) -> dict:
         return {"file": self.source, "mass_kg": self.mass_kg, "stiffness_N_m": self.stiffness_N_m,
-                "damping_N_s_m": self.damping_N_s_m, "span_m": self.span_m, "start_m": self.start_m}
+                "damping_N_s_m": self.damping_N_s_m, "span_m": self.span_m, "start_m": self.start_m,
+                "bridge_known": self.bridge_known()}
+
+    def bridge_known(self) -> dict:
+        """The bridge's known properties (only those given)."""
+        known = {"frequency_hz": self.bridge_frequency_hz, "damping_ratio": self.bridge_damping_ratio,
+                 "mass_kg": self.bridge_mass_kg}
+        return {k: v for k, v in known.items() if v is not None}
+
+
+#: Optional ``[bridge]`` keys of a vehicle file -> VehicleFile field.
+BRIDGE_KNOWN_KEYS = {"frequency_hz": "bridge_frequency_hz", "damping_ratio": "bridge_damping_ratio",
+                     "mass_kg": "bridge_mass_kg"}
+
+
+def check_bridge_known(where: str, key: str, value) -> float:
+    """A known bridge property, checked: ``frequency_hz`` and ``mass_kg`` finite and > 0,
+    ``damping_ratio`` in (0, 1). ``where`` names the file and table or the option."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: {key} must be a finite number; got {value!r}")
+    value = float(value)
+    if key == "damping_ratio" and not 0.0 < value < 1.0:
+        raise ValueError(f"{where}: {key} must be in (0, 1); got {value:g}")
+    if key != "damping_ratio" and value <= 0.0:
+        raise ValueError(f"{where}: {key} must be > 0; got {value:g}")
+    return value
 
 
 @dataclasses.dataclass
@@ -522,7 +558,8 @@ def _only(path, where, section: dict, allowed) -> None:
 
 
 def read_vehicle(path) -> VehicleFile:
-    """Read the vehicle file (``[vehicle]`` m_v, k_v, c_v and ``[bridge]`` span, start)."""
+    """Read the vehicle file (``[vehicle]`` m_v, k_v, c_v and ``[bridge]`` span, start, and the
+    optional known ``frequency_hz``, ``damping_ratio``, ``mass_kg``)."""
     path = Path(path)
     data = _toml(path, "vehicle")
     _only(path, "", data, ("vehicle", "bridge"))
@@ -532,11 +569,15 @@ def read_vehicle(path) -> VehicleFile:
         sec = data.get(section)
         if not isinstance(sec, dict):
             raise ValueError(f"{path}: no [{section}] table (it holds {', '.join(keys)})")
-        _only(path, f"[{section}] ", sec, keys)
+        optional = tuple(BRIDGE_KNOWN_KEYS) if section == "bridge" else ()
+        _only(path, f"[{section}] ", sec, keys + optional)
         for key in keys:
             if key not in sec:
                 raise ValueError(f"{path}: [{section}] {key} is missing")
             out[key] = _number(path, f"[{section}] {key}", sec[key], positive=key != "start_m")
+        for key in optional:
+            if key in sec:
+                out[BRIDGE_KNOWN_KEYS[key]] = check_bridge_known(f"{path}: [bridge]", key, sec[key])
     return VehicleFile(source=str(path), **out)
 
 

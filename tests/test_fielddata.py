@@ -1,6 +1,7 @@
 """Field data: `vbi simulate` -> files -> `vbi estimate`, and every input check from a bad file."""
 
 import json
+import math
 import shutil
 
 import numpy as np
@@ -494,3 +495,91 @@ def test_a_failing_helper_leaves_no_output(simulated, tmp_path):
     if sys.platform.startswith("linux"):
         assert "in the helper process" in proc.stderr
     assert not dest.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# a noisy sensor, and a bridge whose properties are known
+
+@pytest.fixture(scope="module")
+def noisy(tmp_path_factory):
+    """The paper's case read by a sensor with 1 % RMS white noise, through `vbi simulate`."""
+    import dataclasses
+
+    root = tmp_path_factory.mktemp("noisy")
+    sc = scenarios.paper("C", seed=1)
+    sc = dataclasses.replace(sc, sensor=dataclasses.replace(sc.sensor, noise_percent_rms=1.0, seed=3))
+    scenarios.save(sc, root / "scenario.toml")
+    assert main(["simulate", str(root / "scenario.toml"), "--out", str(root / "passes")]) == 0
+    return sc, root
+
+
+def test_simulate_writes_the_sensors_reading(noisy):
+    """`vbi simulate` applies the scenario's sensor model: the pass file differs from the
+    engine's clean acceleration by white noise of 1 % of its RMS."""
+    import engines
+
+    sc, root = noisy
+    for k in range(len(sc.passes)):
+        clean = engines.get("reference").simulate(sc, k).acc
+        p = fielddata.read_pass(root / "passes" / f"pass_{k + 1}.csv")
+        noise = p.acc - clean
+        ratio = np.std(noise) / np.sqrt(np.mean(clean ** 2))
+        assert ratio == pytest.approx(0.01, rel=0.03)
+        assert abs(np.corrcoef(noise[1:], noise[:-1])[0, 1]) < 0.05          # white
+
+
+def _band_err2(dest, root):
+    """Band-limited err2 of an estimate against `vbi simulate`'s truth.csv (over the bridge)."""
+    from estimator import band_limit
+
+    x, rough, _, _ = _read_profile(dest / "profile.csv")
+    truth = np.loadtxt(root / "passes" / "truth.csv", delimiter=",", skiprows=1)
+    ref = np.interp(x, truth[:, 0], band_limit(truth[:, 0], truth[:, 1], (0.5, 10.0)))
+    return float(np.sqrt(np.mean((rough - ref) ** 2) / np.mean(ref ** 2)))
+
+
+def test_known_bridge_properties_improve_a_noisy_estimate(noisy, tmp_path):
+    """With 1 % noise the bridge term cannot be identified from two passes (it is shrunk away);
+    given the bridge's f1 (eq. 13), damping and mass, by options or in the vehicle file, the
+    robust estimator removes it and the estimate is several times closer to the truth."""
+    sc, root = noisy
+    b = sc.bridge
+    f1 = math.pi / (2 * b.span_m ** 2) * math.sqrt(b.flexural_rigidity_N_m2 / b.mass_per_length_kg_m)
+    mass = b.mass_per_length_kg_m * b.span_m
+    job = str(root / "passes" / "job.toml")
+    assert main(["estimate", "--job", job, "--out", str(tmp_path / "unknown"), "--no-figure",
+                 "--no-rerun"]) == 0
+    assert main(["estimate", "--job", job, "--out", str(tmp_path / "known"), "--no-figure",
+                 "--no-rerun", "--bridge-frequency", repr(f1), "--bridge-damping",
+                 repr(b.damping_ratio), "--bridge-mass", repr(mass)]) == 0
+    unknown, known = (_band_err2(tmp_path / d, root) for d in ("unknown", "known"))
+    assert known < 0.5 * unknown and known < 0.01                 # measured 0.25 % vs 2.1 %
+    summary = json.loads((tmp_path / "known" / "summary.json").read_text())
+    assert summary["vehicle"]["bridge_known"] == {"frequency_hz": f1, "damping_ratio": b.damping_ratio,
+                                                  "mass_kg": mass}
+    assert summary["estimator"]["bridge"]["searched"] == "none"
+    # the same from the vehicle file's [bridge] table
+    text = (root / "passes" / "vehicle.toml").read_text()
+    veh = tmp_path / "vehicle.toml"
+    veh.write_text(text.replace("[bridge]\n", f"[bridge]\nfrequency_hz = {f1!r}\ndamping_ratio = "
+                                              f"{b.damping_ratio!r}\nmass_kg = {mass!r}\n"))
+    job_text = (root / "passes" / "job.toml").read_text()
+    (tmp_path / "job.toml").write_text(job_text.replace('vehicle = "vehicle.toml"',
+                                                        f'vehicle = {str(veh)!r}').replace(
+        'file = "', f'file = "{root / "passes"}/'))
+    assert main(["estimate", "--job", str(tmp_path / "job.toml"), "--out", str(tmp_path / "file"),
+                 "--no-figure", "--no-rerun"]) == 0
+    assert (tmp_path / "file" / "profile.csv").read_bytes() == \
+        (tmp_path / "known" / "profile.csv").read_bytes()
+
+
+def test_bad_known_bridge_properties(files, capsys):
+    for args, pieces in ((("--bridge-damping", "1.5"), ("--bridge-damping", "damping_ratio", "(0, 1)")),
+                         (("--bridge-frequency", "-2"), ("--bridge-frequency", "frequency_hz", "> 0")),
+                         (("--bridge-mass", "nan"), ("--bridge-mass", "finite"))):
+        _fails(files, capsys, *pieces, args=args)
+    text = (files / "vehicle.toml").read_text()
+    (files / "vehicle.toml").write_text(text.replace("[bridge]\n", "[bridge]\nfrequency_hz = 0.0\n"))
+    _fails(files, capsys, "vehicle.toml", "[bridge]", "frequency_hz", "> 0")
+    (files / "vehicle.toml").write_text(text.replace("[bridge]\n", "[bridge]\nmass = 1.0\n"))
+    _fails(files, capsys, "vehicle.toml", "mass")

@@ -62,6 +62,14 @@ def add_arguments(p):
                    help="interpolate non-uniformly sampled passes onto a uniform grid")
     p.add_argument("--remove-gravity", action="store_true",
                    help="subtract the mean of an acceleration that still contains gravity")
+    p.add_argument("--bridge-frequency", type=float, metavar="HZ",
+                   help="the bridge's known first frequency f1 [Hz] (robust estimator; overrides "
+                        "the vehicle file's [bridge] frequency_hz)")
+    p.add_argument("--bridge-damping", type=float, metavar="RATIO",
+                   help="its known damping ratio, in (0, 1) ([bridge] damping_ratio)")
+    p.add_argument("--bridge-mass", type=float, metavar="KG",
+                   help="its known total mass [kg] ([bridge] mass_kg), combined with the data "
+                        "with a 20 %% standard uncertainty")
     p.add_argument("--band", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
                    help="roughness wavelength band [m] (default 0.5 10)")
     p.add_argument("--estimator", choices=("auto", "robust", "paper"), default="auto",
@@ -153,6 +161,9 @@ def _paper(job) -> dict:
                          f"to half a sample ({0.5 * dx:.3g} m); the default robust estimator aligns "
                          f"passes by position")
     warnings = []
+    if job.vehicle.bridge_known():
+        warnings.append(f"the paper's estimator does not use the known bridge properties "
+                        f"{job.vehicle.bridge_known()} (the robust estimator does)")
     for p, i in ((p1, i1), (p2, i2)):
         if i > 0:
             warnings.append(f"{p.source}: the first {i} samples ({p.x[i] - p.x[0]:.3f} m) lie before "
@@ -200,7 +211,9 @@ def _robust(job, cls) -> dict:
     import numpy as np
 
     veh = job.vehicle
-    est = cls(veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, band_m=job.band_m)
+    est = cls(veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, band_m=job.band_m,
+              bridge_frequency_hz=veh.bridge_frequency_hz,
+              bridge_damping_ratio=veh.bridge_damping_ratio, bridge_mass_kg=veh.bridge_mass_kg)
     res = est.estimate([p.acc for p in job.passes], [p.mass_kg for p in job.passes],
                        [p.speed_m_s for p in job.passes], [p.sampling_rate_hz for p in job.passes],
                        positions_m=[p.x for p in job.passes])
@@ -482,6 +495,16 @@ def run(args) -> int:
                              added_masses_kg=args.added_mass, speed_m_s=args.speed,
                              band_m=args.band, options=options)
         band = job.band_m
+        overrides = {}
+        for key, option in (("frequency_hz", "bridge_frequency"), ("damping_ratio", "bridge_damping"),
+                            ("mass_kg", "bridge_mass")):
+            value = getattr(args, option)
+            if value is not None:
+                name = fielddata.BRIDGE_KNOWN_KEYS[key]
+                overrides[name] = fielddata.check_bridge_known(f"--{option.replace('_', '-')}",
+                                                               key, value)
+        if overrides:
+            job = dataclasses.replace(job, vehicle=dataclasses.replace(job.vehicle, **overrides))
         result = estimate(job, args.estimator)
         data = summary(job, result)
         files[out / "profile.csv"] = profile_csv_text(result)
@@ -519,6 +542,14 @@ def run(args) -> int:
         {"q": "class limits [1e-6 m^3]", "v": f"{iso.class_limits_m3[0] * 1e6:g} - {iso.class_limits_m3[1] * 1e6:g}"},
         {"q": "free fit Gd(n0) [1e-6 m^3], w", "v": f"{iso.fit_gd_n0_m3 * 1e6:.4g}, {iso.waviness:.3f}"},
     ]
+    bridge = result.estimator.get("bridge")
+    if isinstance(bridge, dict) and bridge.get("frequency_hz") is not None:
+        known = job.vehicle.bridge_known()
+        mass = bridge.get("mass_kg")
+        rows.append({"q": "bridge f1 [Hz], damping, mass [t]", "v": (
+            f"{bridge['frequency_hz']:.4g}, {bridge['damping_ratio']:.3g}, "
+            f"{'-' if mass is None else f'{mass / 1e3:.4g}'}  (searched: {bridge['searched']}; "
+            f"known: {', '.join(known) or 'none'}; scale used / fitted {bridge['shrinkage']:.2f})")})
     ratio = result.consistency.get("bridge_term_off_to_on_ratio")
     if ratio is not None:
         rows.append({"q": "bridge term off/on bridge (consistency)", "v": f"{ratio:.3g}"})

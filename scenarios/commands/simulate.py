@@ -5,7 +5,8 @@ Writes, all or nothing, what ``vbi estimate --job DIR/job.toml`` reads
 
 * ``pass_1.csv``, ``pass_2.csv``, ... (or ``.mat`` with ``--format mat``): ``t [s]``,
   ``x [m]`` (the wheel's position from the bridge's left support) and ``acc [m/s^2]`` (the
-  sensor's reading, gravity removed), floats written exactly;
+  sensor's reading: the scenario's ``[sensor]`` error model applied, gravity removed), floats
+  written exactly;
 * ``vehicle.toml``: m_v, k_v, c_v, the span, and ``start_m = 0`` (the x column already counts
   from the left support);
 * ``job.toml``: the vehicle file and each pass's file and total mass;
@@ -62,10 +63,13 @@ def run(args) -> int:
     import scenarios
     from scenarios import fielddata
     from scenarios.report import format_table, plain
+    from scenarios.sensors import apply_to_record
 
     sc = scenarios.load(args.scenario)
     eng = engines.get(args.engine)
-    records = [eng.simulate(sc, i) for i in range(len(sc.passes))]
+    # the sensor's reading: the scenario's error model (noise, bias, drift, quantization) applied
+    # to the clean acceleration, as scenarios.run does (an ideal sensor reads it unchanged)
+    records = [apply_to_record(eng.simulate(sc, i), sc.sensor, i) for i in range(len(sc.passes))]
     out = Path(args.out)
     files = {out / name: content for name, content in files_for(sc, records, args.format).items()}
     rows = [{"file": str(out / f"pass_{k + 1}.{args.format}"),
