@@ -492,6 +492,89 @@ def _nelder_mead(func, initial_simplex, xatol, fatol, maxfev):
     return sim[0]
 
 
+def _fminbound(func, lower, upper, xatol, maxiter=500):
+    """``scipy.optimize.minimize_scalar(func, method="bounded", bounds=(lower, upper),
+    options={"xatol": ..., "maxiter": ...})``'s ``x``: the same algorithm (scipy 1.17's
+    ``_minimize_scalar_bounded``, Brent's parabolic interpolation and golden section, disp 0)
+    and the same arithmetic, so the same iterates; pure Python (importing scipy.optimize costs
+    more than the search)."""
+    lower, upper = float(lower), float(upper)
+    if not (math.isfinite(lower) and math.isfinite(upper)):
+        raise ValueError("Optimization bounds must be finite scalars.")
+    if lower > upper:
+        raise ValueError("The lower bound exceeds the upper bound.")
+
+    def step_sign(v):                             # np.sign(v) + (v == 0)
+        return 1.0 if v == 0 else (math.copysign(1.0, v) if v == v else v)
+
+    def at_least(v, t):                           # np.maximum(v, t) (nan propagates)
+        return v if (v != v or v >= t) else t
+
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = lower, upper
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = func(x)
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:                         # try a parabolic fit
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if abs(p) < abs(0.5 * q * r) and p > q * (a - xf) and p < q * (b - xf):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if (x - a) < tol2 or (b - x) < tol2:
+                    rat = tol1 * step_sign(xm - xf)
+            else:
+                golden = True
+        if golden:                                # a golden-section step
+            e = (a - xf) if xf >= xm else (b - xf)
+            rat = golden_mean * e
+        x = xf + step_sign(rat) * at_least(abs(rat), tol1)
+        fu = func(x)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if fu <= fnfc or nfc == xf:
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif fu <= ffulc or fulc == xf or fulc == nfc:
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxiter:
+            break
+    return xf
+
+
 # ------------------------------------------------------------------------------------ result
 @dataclasses.dataclass
 class RobustEstimate:
@@ -939,15 +1022,12 @@ class RobustEstimator:
         if f_fix is not None and xi_fix is not None:
             return f_fix, xi_fix, "none"
         xi_lo, xi_hi = 0.002, 0.2
-        if f_fix is not None or xi_fix is not None:
-            from scipy import optimize  # lazy: only the one-parameter searches need it
         if f_fix is not None:
             grid = np.geomspace(0.005, 0.1, 7)
             best = min(grid, key=lambda z: fit(f_fix, z))
-            res = optimize.minimize_scalar(lambda lz: fit(f_fix, float(np.exp(lz))), method="bounded",
-                                           bounds=(math.log(max(xi_lo, best / 2)), math.log(min(xi_hi, best * 2))),
-                                           options={"xatol": 1e-2})
-            return f_fix, float(np.exp(res.x)), "damping"
+            lz = _fminbound(lambda lz: fit(f_fix, float(np.exp(lz))),
+                            math.log(max(xi_lo, best / 2)), math.log(min(xi_hi, best * 2)), xatol=1e-2)
+            return f_fix, float(np.exp(lz)), "damping"
         flo, fhi = self.frequency_range_hz
         step = 1.06
         fgrid = np.geomspace(flo, fhi, max(8, int(math.ceil(math.log(fhi / flo) / math.log(step)))))
@@ -955,10 +1035,9 @@ class RobustEstimator:
         scores = [(fit(f, z), f, z) for f in fgrid for z in xgrid]
         _, f0, z0 = min(scores)
         if xi_fix is not None:
-            res = optimize.minimize_scalar(lambda lf: fit(float(np.exp(lf)), xi_fix), method="bounded",
-                                           bounds=(math.log(f0 / step), math.log(f0 * step)),
-                                           options={"xatol": 1e-4})
-            return float(np.exp(res.x)), xi_fix, "frequency"
+            lf = _fminbound(lambda lf: fit(float(np.exp(lf)), xi_fix),
+                            math.log(f0 / step), math.log(f0 * step), xatol=1e-4)
+            return float(np.exp(lf)), xi_fix, "frequency"
 
         def obj(p):
             f, z = float(np.exp(p[0])), float(np.exp(p[1]))

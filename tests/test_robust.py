@@ -104,8 +104,6 @@ def test_unequal_passes_regridded_as_by_the_cubic_spline(paper_case, monkeypatch
 def test_unequal_passes_need_no_scipy():
     # re-gridding is numpy only: an estimate from passes at different speeds (and measured,
     # non-uniform positions) imports no scipy module
-    import subprocess
-    import sys
     code = (
         "import sys, numpy as np\n"
         "from estimator import RobustEstimator\n"
@@ -114,10 +112,133 @@ def test_unequal_passes_need_no_scipy():
         "x2 = -10.0 + 5.0 * t + 0.2 * np.sin(t)\n"
         "accs = [rng.standard_normal(4000), rng.standard_normal(4000)]\n"
         "RobustEstimator(5e4, 5000.0, 25.0).estimate(accs, [1000.0, 1100.0], [5.0, 5.2], 500.0,\n"
-        "    start_positions_m=-10.0, positions_m=[None, x2])\n"
-        "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')))\n")
+        "    start_positions_m=-10.0, positions_m=[None, x2])\n")
+    assert _scipy_modules_after(code) == "[]"
+
+
+def _bounded_trace(minimize, func, lower, upper, xatol, maxiter=500):
+    """(x, the points func was evaluated at) of one bounded scalar minimization."""
+    points = []
+
+    def f(x):
+        points.append(float(x))
+        return func(float(x))
+    return float(minimize(f, lower, upper, xatol, maxiter)), points
+
+
+def _scipy_fminbound(func, lower, upper, xatol, maxiter=500):
+    optimize = pytest.importorskip("scipy.optimize")
+    return optimize.minimize_scalar(func, method="bounded", bounds=(lower, upper),
+                                    options={"xatol": xatol, "maxiter": maxiter}).x
+
+
+_BOUNDED_CASES = {                                   # name: (func, lower, upper)
+    "smooth": (lambda x: (x - 0.3) ** 2 + 1.0, -2.0, 2.0),
+    "wavy": (lambda x: np.sin(3.0 * x) + 0.1 * (x - 1.0) ** 2, -3.0, 4.0),
+    "log-damping": (lambda lz: (lz - np.log(0.019)) ** 2 * (1 + 0.3 * np.sin(7 * lz)),
+                    np.log(0.005), np.log(0.04)),
+    "flat": (lambda x: 2.5, -1.0, 1.0),
+    "at the lower bound": (lambda x: 3.0 * x, 0.5, 1.5),
+    "at the upper bound": (lambda x: -np.exp(x), -1.0, 0.25),
+    "kink": (lambda x: abs(x - 0.123456789) ** 0.5, -1.0, 1.0),
+    "steps": (lambda x: float(np.floor(8.0 * (x - 0.2)) ** 2), -1.0, 1.0),
+    "noisy": (lambda x: x * x + 1e-3 * np.sin(1e5 * x) * np.cos(3e3 * x * x), -1.0, 2.0),
+    "nan beyond": (lambda x: float("nan") if x > 0.7 else (x - 0.6) ** 2, -1.0, 1.0),
+    "narrow": (lambda x: (x - 1.0) ** 2, 1.0, 1.0 + 1e-9),
+    "empty": (lambda x: x, 2.0, 2.0),
+}
+
+
+@pytest.mark.parametrize("xatol", [1e-10, 1e-5, 1e-4, 1e-2, 0.5])
+@pytest.mark.parametrize("name", list(_BOUNDED_CASES))
+def test_fminbound_follows_scipys_bounded_brent(name, xatol):
+    # the same evaluation points (so the same number of evaluations) and the same x, bit for
+    # bit, as scipy.optimize.minimize_scalar(method="bounded")
+    from estimator.robust import _fminbound
+    func, lower, upper = _BOUNDED_CASES[name]
+    for maxiter in (500, 4):
+        got = _bounded_trace(_fminbound, func, lower, upper, xatol, maxiter)
+        want = _bounded_trace(_scipy_fminbound, func, lower, upper, xatol, maxiter)
+        assert got[1] == want[1]
+        assert got[0] == want[0]
+        assert len(got[1]) <= maxiter
+
+
+def test_fminbound_checks_its_bounds():
+    from estimator.robust import _fminbound
+    with pytest.raises(ValueError, match="exceeds"):
+        _fminbound(lambda x: x * x, 1.0, 0.0, 1e-5)
+    with pytest.raises(ValueError, match="finite"):
+        _fminbound(lambda x: x * x, 0.0, float("inf"), 1e-5)
+
+
+#: The one-parameter searches' results with scipy.optimize.minimize_scalar(method="bounded")
+#: (before _fminbound replaced it): (passes, the known parameter) -> (f1 [Hz], xi, theta).
+_ONE_PARAMETER_REFERENCE = {
+    ("equal speeds", "frequency"): (2.0838968152188624, 0.019083774367320578, 1.6836492629005188e-05),
+    ("3 % apart", "frequency"): (2.0838968152188624, 0.020089637660159143, 1.6697622455617936e-05),
+    ("equal speeds", "damping"): (2.0842838487062796, 0.02, 1.685155799547167e-05),
+    ("3 % apart", "damping"): (2.0838340142148577, 0.02, 1.6670565481706882e-05),
+}
+
+
+def _one_parameter_estimates(paper_case):
+    sc, (r1, r2, r3) = paper_case
+    passes = {"equal speeds": ([r1.acc, r2.acc], 10.0), "3 % apart": ([r1.acc, r3.acc], [10.0, 10.3])}
+    known = {"frequency": {"bridge_frequency_hz": sc.bridge.natural_frequency_hz()},
+             "damping": {"bridge_damping_ratio": 0.02}}
+    return {(p, k): _estimate(accs, [1000.0, 1100.0], speeds, **known[k])
+            for p, (accs, speeds) in passes.items() for k in known}
+
+
+def test_one_parameter_searches_give_the_scipy_results(paper_case, monkeypatch):
+    # a known f1 (damping searched) or a known damping (f1 searched): the estimate is the one
+    # scipy's bounded Brent search gave, stored (bit-equal where it was computed; the search
+    # is sensitive to the last bits of its objective, hence rel=1e-9 on another platform) and
+    # recomputed now with scipy's search in _fminbound's place (bit-equal)
+    import estimator.robust as robust
+    own = _one_parameter_estimates(paper_case)
+    for key, (f1, xi, theta) in _ONE_PARAMETER_REFERENCE.items():
+        b = own[key].bridge
+        assert b["searched"] == {"frequency": "damping", "damping": "frequency"}[key[1]]
+        assert (b["frequency_hz"], b["damping_ratio"], b["theta"]) == pytest.approx((f1, xi, theta), rel=1e-9)
+    monkeypatch.setattr(robust, "_fminbound", _scipy_fminbound)
+    with_scipy = _one_parameter_estimates(paper_case)
+    for key, est in own.items():
+        ref = with_scipy[key]
+        for field in dataclasses.fields(est):
+            got, want = getattr(est, field.name), getattr(ref, field.name)
+            if isinstance(got, np.ndarray):
+                assert np.array_equal(got, want), (key, field.name)
+            else:
+                assert got == want, (key, field.name)
+
+
+def test_one_parameter_searches_need_no_scipy():
+    # a known f1 (damping searched) and a known damping (f1 searched), at equal and at
+    # different speeds: no scipy module imported
+    code = (
+        "import sys, numpy as np\n"
+        "from estimator import RobustEstimator\n"
+        "rng = np.random.default_rng(0)\n"
+        "accs = [rng.standard_normal(4000), rng.standard_normal(4000)]\n"
+        "for kw, want in (({'bridge_frequency_hz': 3.0}, 'damping'),\n"
+        "                 ({'bridge_damping_ratio': 0.02}, 'frequency')):\n"
+        "    for speeds in ([5.0, 5.0], [5.0, 5.2]):\n"
+        "        est = RobustEstimator(5e4, 5000.0, 25.0, **kw).estimate(\n"
+        "            accs, [1000.0, 1100.0], speeds, 500.0, start_positions_m=-10.0)\n"
+        "        assert est.bridge['searched'] == want, est.bridge['searched']\n")
+    assert _scipy_modules_after(code) == "[]"
+
+
+def _scipy_modules_after(code: str) -> str:
+    """The scipy modules loaded after running ``code`` in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code += "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')))\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    return out.stdout.strip()
 
 
 def test_any_number_of_passes_and_masses(paper_case):
