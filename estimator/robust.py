@@ -599,7 +599,8 @@ class RobustEstimate:
     bridge : dict
         The bridge term: ``frequency_hz``, ``damping_ratio``, ``theta`` (fitted, 1/kg),
         ``theta_std``, ``z`` (theta / theta_std), ``shrinkage`` (the factor applied, 0 = bridge
-        term not removed), ``theta_used``, ``mass_kg`` (2 / theta_used, or None), ``model``.
+        term not removed), ``theta_used``, ``mass_kg`` (2 / theta_used, or None), ``model``,
+        and with ``bridge_mass_kg`` given ``prior`` ("applied", or "not applied: ..." and why).
     bridge_term_band : ndarray
         theta_used * band-limited mean regressor [m] (what was subtracted).
     noise_std_band : float
@@ -644,6 +645,9 @@ class RobustEstimator:
     bridge_mass_kg : float, optional
         The bridge's mass [kg] if known: a prior on theta = 2 / mass with relative standard
         deviation ``bridge_mass_rel_std``, combined with the data (no shrinkage toward zero).
+        With f1 searched, the prior is applied only once the data's own fit is significant (the
+        search's threshold, :data:`KAPPA`): a bridge term imposed at a frequency found in the
+        noise does more harm than none (``bridge["prior"]`` says which).
     min_bridge_mass_ratio : float
         The bridge is at least this many times heavier than the vehicle (the method's premise,
         paper section 2.1): fits with theta > 2 / (ratio * mean vehicle mass) are rejected.
@@ -961,7 +965,16 @@ class RobustEstimator:
             period = float(np.mean(g_speed)) / f1
             width = max(1, int(round(2 * period / dx)))
             env2 = np.convolve(cb ** 2, np.ones(width), mode="same") / width   # envelope^2
-            if self.bridge_mass_kg is not None:                    # prior on theta: combine
+            # a prior on the scale helps only where the bridge's frequency is the bridge's: with
+            # f1 searched, the data's own fit must be significant first (else the prior would
+            # impose a bridge term at a frequency found in the noise)
+            f1_found = searched in ("none", "damping") or (
+                0.0 < theta <= theta_max and z ** 2 >= self._kappa(searched))
+            if self.bridge_mass_kg is not None:
+                info["prior"] = ("applied" if f1_found else
+                                 f"not applied: the searched f1 = {f1:.4g} Hz is not significant "
+                                 f"(z = {z:.3g}, below {math.sqrt(self._kappa(searched)):.3g})")
+            if self.bridge_mass_kg is not None and f1_found:       # prior on theta: combine
                 tp = 2.0 / self.bridge_mass_kg
                 sp = self.bridge_mass_rel_std * tp
                 wdat, wpri = 1.0 / std**2, 1.0 / sp**2

@@ -304,6 +304,23 @@ def test_noise_is_averaged_not_amplified(paper_case):
     assert _band_err2(known, sc) < 0.5 * e_rob
 
 
+def test_a_known_mass_is_used_only_once_f1_is_identified(paper_case):
+    """A known bridge mass with f1 searched: at 5 % noise the search finds a frequency in the
+    noise, and imposing the prior's bridge term there made the estimate worse than knowing
+    nothing (measured 4.0-9.0 % against 2.2-3.9 % on seeds 1-3); the prior now waits for a
+    significant fit. Noise-free, where the fit is significant, the prior is used."""
+    sc, (r1, r2, _) = paper_case
+    accs = [_noisy(r1, 5.0, 2, 0), _noisy(r2, 5.0, 2, 1)]
+    none = _estimate(accs, [1000.0, 1100.0], 10.0)
+    mass = _estimate(accs, [1000.0, 1100.0], 10.0, bridge_mass_kg=sc.bridge.mass_kg)
+    assert mass.bridge["prior"].startswith("not applied")
+    assert _band_err2(mass, sc) == pytest.approx(_band_err2(none, sc), rel=1e-9)
+    clean = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0, bridge_mass_kg=sc.bridge.mass_kg)
+    assert clean.bridge["prior"] == "applied"
+    assert clean.bridge["mass_kg"] == pytest.approx(sc.bridge.mass_kg, rel=0.05)
+    assert _band_err2(clean, sc) < 0.005
+
+
 def _full_length_regressor(acc, mass, x, fs, f1, xi, n_modes=3, discretize="scipy"):
     """bridge_regressor's definition over the whole record with scipy's lfilter: the modal
     oscillators run from the first sample, discretized by scipy's cont2discrete (independent,
