@@ -963,7 +963,8 @@ class RobustEstimator:
             G = np.array(gband).T                                 # (grid, p)
             var_id = np.einsum("ik,kl,il->i", G, cov, G)
             period = float(np.mean(g_speed)) / f1
-            width = max(1, int(round(2 * period / dx)))
+            # (at most the grid: np.convolve's "same" returns the longer of its two inputs)
+            width = min(grid.size, max(1, int(round(2 * period / dx))))
             env2 = np.convolve(cb ** 2, np.ones(width), mode="same") / width   # envelope^2
             # a prior on the scale helps only where the bridge's frequency is the bridge's: with
             # f1 searched, the data's own fit must be significant first (else the prior would

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv[1:])
     try:
         return int(module.run(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, OSError) as exc:     # bad input, or a file that cannot be read/written
         print(f"vbi {name}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -436,7 +436,8 @@ def _check_gravity(p: PassData, options: ReadOptions, unit_origin: str) -> None:
             return
         raise ValueError(f"{p.where('acc')}: the mean acceleration is {mean:.4g} m/s^2, near "
                          f"g = {GRAVITY} m/s^2: the record still contains gravity; the estimator "
-                         f"needs it removed (pass --remove-gravity to subtract the record's mean)")
+                         f"needs it removed (pass --remove-gravity to subtract it: one constant "
+                         f"for every pass, the mean of the passes' means)")
     p.info["gravity_removed_m_s2"] = 0.0
     if unit_origin == "assumed" and abs(abs(mean) - 1.0) <= GRAVITY_TOLERANCE:
         p.info.setdefault("warnings", []).append(
@@ -688,7 +689,10 @@ def load(pass_files=(), *, job=None, vehicle=None, masses_kg=None, added_masses_
     from estimator.band import DEFAULT_BAND_M, check_band
 
     options = options or ReadOptions()
-    band_m = check_band(DEFAULT_BAND_M if band_m is None else band_m)
+    try:
+        band_m = check_band(DEFAULT_BAND_M if band_m is None else band_m)
+    except ValueError as exc:
+        raise ValueError(f"--band: {exc}") from None
     if speed_m_s is not None:
         _number("--speed", "the speed", speed_m_s, positive=True)
     entries, job_source = [], None
@@ -717,6 +721,8 @@ def load(pass_files=(), *, job=None, vehicle=None, masses_kg=None, added_masses_
             raise ValueError(f"{option}: {len(given)} values for {len(pass_files)} pass files")
         for path, m in zip(pass_files, given):
             _number(option, "each mass", m, positive=option == "--mass")
+            if m < 0:
+                raise ValueError(f"{option}: each added mass must be >= 0 [kg]; got {m:g}")
             entries.append({"file": Path(path), ("mass_kg" if masses_kg else "added_mass_kg"): m})
         mass_source = option
     if len(entries) < 2:
@@ -750,12 +756,28 @@ def from_arrays(passes: list[dict], vehicle: VehicleFile, *, band_m=None, speed_
                      options=options, mass_source="mass_kg")
 
 
+def _common_gravity(passes) -> None:
+    """Gravity removed from several passes: one constant for all of them, the mean of their means
+    (the sensor's gravity reading and offset are the same in every pass, but a pass's own mean
+    also holds its dynamic mean, which differs from pass to pass: subtracting each pass's own
+    mean made the passes inconsistent, and the paper case's band err2 0.05 % -> 0.79 %)."""
+    removed = [p for p in passes if p.info.get("gravity_removed_m_s2")]
+    if len(removed) < 2:
+        return
+    common = float(np.mean([p.info["gravity_removed_m_s2"] for p in removed]))
+    for p in removed:
+        p.acc = p.acc + (p.info["gravity_removed_m_s2"] - common)
+        p.info["gravity_removed_m_s2"] = common
+        p.info["gravity_removed_as"] = "the mean of the passes' mean accelerations"
+
+
 def check_job(passes, vehicle: VehicleFile, *, band_m, speeds_m_s, bridge_starts_m=None,
               start_sources=None, options: ReadOptions, job_source=None,
               mass_source="--mass") -> FieldJob:
     """The checks across passes, in order: the masses, positions from the bridge's left
     support, the sampling rate against ``band_m``, the overlap, the coverage of the bridge."""
     n = len(passes)
+    _common_gravity(passes)
     if options.resample:
         fs = passes[0].sampling_rate_hz
         for p in passes[1:]:

@@ -75,9 +75,15 @@ def write_files(files: dict) -> list[Path]:
     """Write several files all or nothing: every one to a temporary file beside it, then rename.
 
     ``files`` maps a path to its content: ``str``, ``bytes``, or a callable that writes the file
-    at the temporary path it is given. If anything fails before the renames, no file is left.
+    at the temporary path it is given. If anything fails, no new file is left and the files that
+    were there before are as they were: a destination that is a folder fails before anything is
+    written, and a rename that fails undoes the renames before it (the files they replaced were
+    kept aside until every rename succeeded).
     """
-    staged, created = [], []
+    for path in files:
+        if Path(path).is_dir():
+            raise IsADirectoryError(f"{path}: is a folder, not a file to write")
+    staged, created, done = [], [], []
     try:
         for path, content in files.items():
             path = Path(path)
@@ -97,8 +103,21 @@ def write_files(files: dict) -> list[Path]:
         for tmp, _ in staged:                 # mkstemp makes 0600 files; give the usual mode
             os.chmod(tmp, 0o666 & ~mask)
         for tmp, path in staged:
+            old = None
+            if os.path.lexists(path):         # kept aside until every rename has succeeded
+                old = f"{tmp}.old"
+                os.replace(path, old)
+            done.append((path, old))
             os.replace(tmp, path)
     except BaseException:
+        for path, old in reversed(done):      # undo the renames, newest first
+            try:
+                if old is not None:
+                    os.replace(old, path)     # the file that was there (over the new one, if any)
+                elif os.path.lexists(path):
+                    os.unlink(path)           # a new file
+            except OSError:
+                pass
         for tmp, _ in staged:
             if os.path.exists(tmp):
                 os.unlink(tmp)
@@ -108,4 +127,7 @@ def write_files(files: dict) -> list[Path]:
             except OSError:
                 pass
         raise
+    for _, old in done:
+        if old is not None:
+            os.unlink(old)
     return [path for _, path in staged]

@@ -60,7 +60,7 @@ class Helper:
     Attributes
     ----------
     mode : str
-        ``"forked"``, or why the work runs in this process.
+        ``"forked"``, or ``"in this process: "`` and why.
     """
 
     def __init__(self, prepare, finish, *, parallel: bool = True):
@@ -68,8 +68,8 @@ class Helper:
         self._pid = None
         self._payload = None
         self._submitted = False
-        ok, why = can_fork() if parallel else (False, "parallel=False")
-        self.mode = why
+        ok, why = can_fork() if parallel else (False, "asked (parallel=False)")
+        self.mode = why if ok else f"in this process: {why}"
         if not ok:
             return
         to_child_r, to_child_w = os.pipe()

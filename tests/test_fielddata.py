@@ -293,6 +293,33 @@ def test_gravity_said_or_removed(files, capsys):
     assert info[0]["gravity_removed_m_s2"] == 0.0
 
 
+def test_gravity_is_removed_as_one_constant_for_every_pass(simulated, tmp_path):
+    """The paper case's passes with gravity left in: --remove-gravity subtracts one constant (the
+    mean of the passes' means), so the passes stay consistent; subtracting each pass's own mean
+    (which holds its own dynamic mean) put the band err2 at 0.79 % instead of 0.05 %."""
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    for k in (1, 2):
+        p = fielddata.read_pass(out / f"pass_{k}.csv")
+        rows = ["t [s],x [m],acc [m/s^2]"] + [f"{a!r},{b!r},{c!r}" for a, b, c in zip(
+            p.t.tolist(), p.position.tolist(), (p.acc + fielddata.STANDARD_GRAVITY).tolist())]
+        (tmp_path / f"g{k}.csv").write_text("\n".join(rows) + "\n")
+    dest = tmp_path / "est"
+    assert main(["estimate", str(tmp_path / "g1.csv"), str(tmp_path / "g2.csv"), "--vehicle",
+                 str(out / "vehicle.toml"), "--mass", "1000", "1100", "--remove-gravity",
+                 "--out", str(dest), "--no-figure", "--no-rerun"]) == 0
+    passes = json.loads((dest / "summary.json").read_text())["passes"]
+    means = [float(np.mean(r.acc)) + fielddata.STANDARD_GRAVITY for r in records]
+    for info in passes:
+        assert info["gravity_removed_m_s2"] == pytest.approx(np.mean(means), rel=1e-12)
+    from estimator import band_limit
+
+    x, rough, _, _ = _read_profile(dest / "profile.csv")
+    r0 = records[0]
+    truth = np.interp(x, r0.x, band_limit(r0.x, sc.roughness.height(r0.x), (0.5, 10.0)))
+    assert np.sqrt(np.mean((rough - truth) ** 2) / np.mean(truth ** 2)) < 0.005
+
+
 def test_record_does_not_cover_the_bridge(files, capsys):
     t = np.arange(121) / FS                            # 0 .. 6 m: ends before 7 m
     (files / "pass_2.csv").write_text(_pass_lines(t=t))
@@ -422,6 +449,37 @@ def test_write_files_is_all_or_nothing(tmp_path):
     assert [p.name for p in written] == ["a.csv", "c.rrd"]
     assert (target / "c.rrd").read_text() == "ok"
     assert (target / "a.csv").stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def test_write_files_undoes_its_renames(tmp_path, monkeypatch):
+    """A rename that fails part-way (here the third of three) leaves the folder as it was: the
+    files replaced before it are back, the new ones gone; a destination that is a folder fails
+    before anything is written (`--json` naming a folder wrote every other output)."""
+    import os
+
+    (tmp_path / "a.csv").write_text("old a")
+    (tmp_path / "b.png").write_text("old b")
+    real = os.replace
+    calls = []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if str(dst).endswith("c.rrd"):
+            raise OSError("no space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError, match="no space"):
+        fielddata.write_files({tmp_path / "a.csv": "new a", tmp_path / "b.png": "new b",
+                               tmp_path / "c.rrd": "new c"})
+    monkeypatch.setattr(os, "replace", real)
+    assert (tmp_path / "a.csv").read_text() == "old a" and (tmp_path / "b.png").read_text() == "old b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.png"]
+    (tmp_path / "j").mkdir()
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        fielddata.write_files({tmp_path / "a.csv": "new a", tmp_path / "j": "{}"})
+    assert (tmp_path / "a.csv").read_text() == "old a"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.png", "j"]
 
 
 def _umask():
@@ -583,3 +641,54 @@ def test_bad_known_bridge_properties(files, capsys):
     _fails(files, capsys, "vehicle.toml", "[bridge]", "frequency_hz", "> 0")
     (files / "vehicle.toml").write_text(text.replace("[bridge]\n", "[bridge]\nmass = 1.0\n"))
     _fails(files, capsys, "vehicle.toml", "mass")
+
+
+# --------------------------------------------------------------------------------------------
+# what the checks let through is said; misuse of options is refused by name
+
+def test_warnings_for_assumed_units_offsets_and_a_repeated_record(files, capsys):
+    (files / "pass_1.csv").write_text(_pass_lines(header="t,x,acc"))
+    acc = 0.8 + 0.3 * np.sin(2 * np.pi * 3.0 * np.arange(181) / FS)     # an offset of 0.8 m/s^2
+    (files / "pass_2.csv").write_text(_pass_lines(acc=acc))
+    assert _run(files) == 0
+    out = capsys.readouterr().out
+    assert "pass_1.csv: no units stated, so SI assumed: t in s, acc in m/s^2, x in m" in out
+    assert "pass_2.csv: column 'acc': the mean acceleration is 0.8" in out
+    (files / "pass_2.csv").write_text(_pass_lines(header="t,x,acc"))
+    assert _run(files) == 0
+    assert "hold the same acceleration record" in capsys.readouterr().out
+
+
+def test_options_are_refused_by_name(files, capsys):
+    _fails(files, capsys, "--added-mass", ">= 0", masses=None, args=("--added-mass", "-10", "100"))
+    _fails(files, capsys, "--band", "0 < shortest < longest", args=("--band", "10", "0.5"))
+    _fails(files, capsys, "--bridge-frequency", "Nyquist", "100 Hz", args=("--bridge-frequency", "150"))
+    (files / "out").write_text("a file")
+    assert _run(files) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "exists and is not a folder" in err
+    assert (files / "out").read_text() == "a file"
+
+
+def test_robust_warnings_and_simulate_orders_the_job(simulated, tmp_path, capsys):
+    """A known mass that contradicts a significant fit is said; a record that starts inside the
+    settling length is said; `vbi simulate` of a heaviest-first scenario writes a job that
+    `vbi estimate` accepts (lightest first)."""
+    import dataclasses
+
+    sc, records, root = simulated
+    out = _simulate(root, "csv")
+    assert main(["estimate", "--job", str(out / "job.toml"), "--out", str(tmp_path / "m"),
+                 "--no-figure", "--no-rerun", "--bridge-mass", "1e9"]) == 0
+    assert "disagrees with the passes' fit" in capsys.readouterr().out
+    late = dataclasses.replace(sc, approach_length_m=1.0,
+                               passes=(scenarios.Pass(10.0, 100.0), scenarios.Pass(10.0, 0.0)))
+    scenarios.save(late, tmp_path / "late.toml")
+    assert main(["simulate", str(tmp_path / "late.toml"), "--out", str(tmp_path / "late")]) == 0
+    job = fielddata.read_job(tmp_path / "late" / "job.toml")
+    assert [p["file"].name for p in job["passes"]] == ["pass_2.csv", "pass_1.csv"]
+    assert [p["mass_kg"] for p in job["passes"]] == [1000.0, 1100.0]
+    capsys.readouterr()
+    assert main(["estimate", "--job", str(tmp_path / "late" / "job.toml"), "--out",
+                 str(tmp_path / "e"), "--no-figure", "--no-rerun"]) == 0
+    assert "less than the estimator's settling length 3 m" in capsys.readouterr().out

@@ -18,7 +18,7 @@ def test_serial_mode_runs_prepare_then_finish_here():
     calls = []
     h = Helper(lambda: calls.append("prepare"), lambda p: calls.append(p) or _double(p),
                parallel=False)
-    assert h.mode == "parallel=False"
+    assert h.mode == "in this process: asked (parallel=False)"
     h.submit(21)
     assert calls == []                                   # nothing before result()
     out = h.result()

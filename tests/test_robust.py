@@ -304,6 +304,17 @@ def test_noise_is_averaged_not_amplified(paper_case):
     assert _band_err2(known, sc) < 0.5 * e_rob
 
 
+def test_a_record_shorter_than_two_bridge_periods(paper_case):
+    """The bridge term's envelope averages over two periods of travel; a record shorter than that
+    (here: a known f1 of 0.25 Hz, 80 m per two periods, on a 45 m record) still gives an estimate
+    of the record's length (it failed with a broadcasting error)."""
+    sc, (r1, r2, _) = paper_case
+    est = _estimate([r1.acc, r2.acc], [1000.0, 1100.0], 10.0, bridge_frequency_hz=0.25,
+                    bridge_damping_ratio=0.02)
+    assert est.x.size == r1.acc.size and np.all(np.isfinite(est.std_band))
+    assert (est.x[-1] - est.x[0]) < 2 * 10.0 / 0.25
+
+
 def test_a_known_mass_is_used_only_once_f1_is_identified(paper_case):
     """A known bridge mass with f1 searched: at 5 % noise the search finds a frequency in the
     noise, and imposing the prior's bridge term there made the estimate worse than knowing

@@ -25,8 +25,9 @@ Outputs in ``--out`` (all written at the end, all or nothing):
   the passes' accelerations, the PSD with the ISO 8608 lines, the summary.
 
 The figure and the recording are made in helper processes (:mod:`scenarios.forked`) that import
-matplotlib and Rerun while the estimate is computed (``--serial``: in this process; the same
-bytes either way).
+matplotlib and Rerun while the passes are read and the estimate is computed (``--serial``: in
+this process). The files are the same either way (the recording's internal chunk ids differ from
+run to run, as Rerun makes them; ``rerun rrd compare`` finds the recordings equal).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def add_arguments(p):
     p.add_argument("--resample", action="store_true",
                    help="interpolate non-uniformly sampled passes onto a uniform grid")
     p.add_argument("--remove-gravity", action="store_true",
-                   help="subtract the mean of an acceleration that still contains gravity")
+                   help="subtract gravity from accelerations that still contain it: one "
+                        "constant for every pass, the mean of the passes' means")
     p.add_argument("--bridge-frequency", type=float, metavar="HZ",
                    help="the bridge's known first frequency f1 [Hz] (robust estimator; overrides "
                         "the vehicle file's [bridge] frequency_hz)")
@@ -228,13 +230,27 @@ def _robust(job, cls) -> dict:
                        f"are unobservable without the initial state)",
             "initial_state": "unknown (not needed)", "confidence": res.confidence,
             "bridge": res.bridge}
+    warnings = []
+    if x[0] > -est.settle_m:
+        warnings.append(f"the passes' common record starts {max(0.0, -x[0]):.3g} m before the bridge, "
+                        f"less than the estimator's settling length {est.settle_m:g} m: the start "
+                        f"of the profile is less reliable than its uncertainty band says")
+    b = res.bridge
+    if veh.bridge_mass_kg is not None and b.get("prior") == "applied" and 0 < b["theta_std"] < math.inf:
+        tp = 2.0 / veh.bridge_mass_kg
+        sp = est.bridge_mass_rel_std * tp
+        if abs(b["theta"] - tp) > 4.0 * math.hypot(b["theta_std"], sp):
+            fitted = f"{2.0 / b['theta'] / 1e3:.4g} t" if b["theta"] > 0 else "no positive mass"
+            warnings.append(f"the known bridge mass {veh.bridge_mass_kg / 1e3:.4g} t disagrees with "
+                            f"the passes' fit ({fitted}, z = {b['z']:.3g}) by more than 4 standard "
+                            f"deviations; it was used as given")
     consistency = {"noise_std_band_m": res.noise_std_band,
                    "noise_definition": "standard deviation of one pass's band-limited wheel profile "
                                        "about the passes' mean (pass-to-pass residuals)"}
     return {"x": x, "roughness": np.asarray(res.roughness_band, float),
             "psd_roughness": np.asarray(res.roughness, float),
             "lower": np.asarray(res.lower_band, float), "upper": np.asarray(res.upper_band, float),
-            "info": info, "consistency": consistency, "warnings": [], "curves": curves}
+            "info": info, "consistency": consistency, "warnings": warnings, "curves": curves}
 
 
 def _pass_pairs(job, x_bridge) -> list[dict]:
@@ -264,6 +280,36 @@ def _pass_pairs(job, x_bridge) -> list[dict]:
             out.append({"passes": [i + 1, j + 1],
                         "acc_correlation": float(np.dot(a, b)) / denom if denom > 0 else float("nan"),
                         "best_shift_m": float(shift * dx)})
+    return out
+
+
+#: A mean acceleration [m/s^2] above this (gravity removed) is worth a warning: a pass's dynamic
+#: mean is a few hundredths (the vehicle's change of vertical speed over the record).
+MEAN_ACC_WARN_M_S2 = 0.5
+
+
+def _input_warnings(job) -> list[str]:
+    """What the checks let through but a user should hear about: SI units assumed, a mean
+    acceleration far from zero, the same record given twice."""
+    import numpy as np
+
+    out = []
+    for p in job.passes:
+        assumed = [f"{col} in {text.split(' ')[0]}" for col, text in p.info.get("units", {}).items()
+                   if text.endswith("(assumed)")]
+        if assumed:
+            out.append(f"{p.source}: no units stated, so SI assumed: {', '.join(assumed)} (say so in "
+                       f"the header, e.g. 'speed [km/h]', or with --speed-unit etc.)")
+        mean = float(np.mean(p.acc))
+        if abs(mean) > MEAN_ACC_WARN_M_S2:
+            out.append(f"{p.where('acc')}: the mean acceleration is {mean:.3g} m/s^2, far from 0 "
+                       f"(an offset, or a tilted sensor axis?): its double integral distorts the "
+                       f"estimate")
+    for i, a in enumerate(job.passes):
+        for b in job.passes[i + 1:]:
+            if a.acc.shape == b.acc.shape and np.array_equal(a.acc, b.acc):
+                out.append(f"{a.source} and {b.source} hold the same acceleration record: the "
+                           f"passes must be separate crossings")
     return out
 
 
@@ -304,7 +350,8 @@ def estimate(job, method: str = "auto") -> FieldEstimate:
     iso = iso8608.classify(xu, ru, band_m=job.band_m)
     consistency = dict(out["consistency"])
     consistency["pass_pairs"] = _pass_pairs(job, xb)
-    warnings = [w for p in job.passes for w in p.info.get("warnings", [])] + out["warnings"]
+    warnings = ([w for p in job.passes for w in p.info.get("warnings", [])] + _input_warnings(job)
+                + out["warnings"])
     curves = {name: np.asarray(v, float)[on] for name, v in out["curves"].items()}
     return FieldEstimate(x=xb, roughness=rb, lower=lower, upper=upper, estimator=out["info"],
                          uncertainty=uncertainty, consistency=consistency, iso=iso,
@@ -477,6 +524,8 @@ def run(args) -> int:
     options = fielddata.ReadOptions(units=units, mat_names=names, resample=args.resample,
                                     remove_gravity=args.remove_gravity)
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
     files = {out / "profile.csv": None}
     outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json"),
                "figure_png": None if args.no_figure else str(out / "profile.png"),
@@ -505,6 +554,13 @@ def run(args) -> int:
                                                                key, value)
         if overrides:
             job = dataclasses.replace(job, vehicle=dataclasses.replace(job.vehicle, **overrides))
+        f1 = job.vehicle.bridge_frequency_hz
+        nyquist = 0.5 * min(p.sampling_rate_hz for p in job.passes)
+        if f1 is not None and f1 >= nyquist:
+            where = "--bridge-frequency" if "bridge_frequency_hz" in overrides else \
+                f"{job.vehicle.source}: [bridge] frequency_hz"
+            raise ValueError(f"{where}: {f1:g} Hz is not below the passes' Nyquist frequency "
+                             f"{nyquist:g} Hz (a bridge's first frequency is a few Hz)")
         result = estimate(job, args.estimator)
         data = summary(job, result)
         files[out / "profile.csv"] = profile_csv_text(result)
@@ -549,7 +605,8 @@ def run(args) -> int:
         rows.append({"q": "bridge f1 [Hz], damping, mass [t]", "v": (
             f"{bridge['frequency_hz']:.4g}, {bridge['damping_ratio']:.3g}, "
             f"{'-' if mass is None else f'{mass / 1e3:.4g}'}  (searched: {bridge['searched']}; "
-            f"known: {', '.join(known) or 'none'}; scale used / fitted {bridge['shrinkage']:.2f})")})
+            f"known: {', '.join(known) or 'none'}; scale used / fitted "
+            f"{bridge['shrinkage'] if bridge['theta'] > 0 else float('nan'):.2f})")})
     ratio = result.consistency.get("bridge_term_off_to_on_ratio")
     if ratio is not None:
         rows.append({"q": "bridge term off/on bridge (consistency)", "v": f"{ratio:.3g}"})

@@ -9,7 +9,7 @@ Writes, all or nothing, what ``vbi estimate --job DIR/job.toml`` reads
   written exactly;
 * ``vehicle.toml``: m_v, k_v, c_v, the span, and ``start_m = 0`` (the x column already counts
   from the left support);
-* ``job.toml``: the vehicle file and each pass's file and total mass;
+* ``job.toml``: the vehicle file and each pass's file and total mass, lightest first;
 * ``truth.csv``: the scenario's true roughness at pass 1's sample positions, to compare with.
 """
 
@@ -50,6 +50,9 @@ def files_for(scenario, records, fmt: str = "csv") -> dict:
         veh.mass_kg, veh.stiffness_N_m, veh.damping_N_s_m, scenario.bridge.span_m, 0.0,
         comment=f"from scenario {scenario.name!r}; start_m = 0: the passes' x column counts from "
                 f"the left support")
+    # the job lists the passes from the lightest to the heaviest vehicle (as vbi estimate wants
+    # them; a stable sort keeps the scenario's order among equal masses)
+    job_passes.sort(key=lambda e: e["mass_kg"])
     files["job.toml"] = fielddata.job_toml_text(
         "vehicle.toml", job_passes, comment=f"vbi estimate --job job.toml (scenario {scenario.name!r})")
     x = records[0].x
