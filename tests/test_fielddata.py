@@ -166,6 +166,7 @@ def test_robust_round_trip(simulated, tmp_path):
     assert np.all(lower <= rough) and np.all(rough <= upper)
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["estimator"]["name"] == "robust" and summary["uncertainty"]["available"]
+    assert summary["estimator"]["band_limited_over_m"] == [records[0].x[0], records[0].x[-1]]
     assert summary["iso8608"]["class"] == "C"
     _check_recording(tmp_path / "r" / "estimate.rrd", tmp_path / "r", summary, records)
     # the recording's curves against the engine's truth: the bridge term the estimator removed is

@@ -229,6 +229,10 @@ def _robust(job, cls) -> dict:
             "profile": f"band-limited to {job.band_m[0]:g}-{job.band_m[1]:g} m (offset and trend "
                        f"are unobservable without the initial state)",
             "initial_state": "unknown (not needed)", "confidence": res.confidence,
+            "band_limited_over_m": [float(x[0]), float(x[-1])],
+            "band_limited_over_note": "the band filter ran over the passes' whole common stretch "
+                                      "(not the bridge alone); band-limit a reference profile over "
+                                      "the same window before comparing",
             "bridge": res.bridge}
     warnings = []
     if x[0] > -est.settle_m:
