@@ -209,13 +209,16 @@ def _paper(job) -> dict:
             "curves": curves}
 
 
-def _robust(job, cls) -> dict:
+def _robust(job) -> dict:
     import numpy as np
 
+    from estimator.robust import RobustEstimator
+
     veh = job.vehicle
-    est = cls(veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, band_m=job.band_m,
-              bridge_frequency_hz=veh.bridge_frequency_hz,
-              bridge_damping_ratio=veh.bridge_damping_ratio, bridge_mass_kg=veh.bridge_mass_kg)
+    est = RobustEstimator(veh.stiffness_N_m, veh.damping_N_s_m, veh.span_m, band_m=job.band_m,
+                          bridge_frequency_hz=veh.bridge_frequency_hz,
+                          bridge_damping_ratio=veh.bridge_damping_ratio,
+                          bridge_mass_kg=veh.bridge_mass_kg)
     res = est.estimate([p.acc for p in job.passes], [p.mass_kg for p in job.passes],
                        [p.speed_m_s for p in job.passes], [p.sampling_rate_hz for p in job.passes],
                        positions_m=[p.x for p in job.passes])
@@ -225,7 +228,7 @@ def _robust(job, cls) -> dict:
     curves = {"bridge_term": np.asarray(res.bridge_term_band, float)}
     for k, w in enumerate(res.wheel_profiles):
         curves[f"wheel_profile_pass_{k + 1}"] = band_limit(x, w, job.band_m)
-    info = {"name": "robust", "implementation": f"{cls.__module__}.{cls.__qualname__}",
+    info = {"name": "robust", "implementation": "estimator.robust.RobustEstimator",
             "profile": f"band-limited to {job.band_m[0]:g}-{job.band_m[1]:g} m (offset and trend "
                        f"are unobservable without the initial state)",
             "initial_state": "unknown (not needed)", "confidence": res.confidence,
@@ -332,8 +335,7 @@ def estimate(job, method: str = "auto") -> FieldEstimate:
     if method == "paper":
         out = _paper(job)
     else:
-        from estimator.robust import RobustEstimator
-        out = _robust(job, RobustEstimator)
+        out = _robust(job)
     x, rough = out["x"], out["roughness"]
     on = _on_bridge(x, job.vehicle.span_m)
     xb, rb = x[on], rough[on]
