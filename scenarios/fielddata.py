@@ -324,6 +324,8 @@ def _read_csv(path: Path) -> tuple[dict, dict, dict, np.ndarray, list]:
                     float(c)
                 except ValueError:
                     what = "an empty cell" if not c.strip() else f"{c.strip()!r} is not a number"
+                    if re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", c):
+                        what += " (a decimal comma? write numbers with a decimal point)"
                     col = next((k2 for k2, v in index.items() if v == j), None)
                     label = f"column '{labels[col]}'" if col else f"column {j + 1}"
                     raise ValueError(f"{path}: {label}: line {linenos[k]}: {what}") from None
@@ -632,6 +634,10 @@ def _check_masses(passes, source: str) -> None:
 
 
 def _locate(p: PassData, start_m: float, speed_m_s, vehicle_source: str) -> None:
+    if p.position is not None and speed_m_s is not None:
+        p.info.setdefault("warnings", []).append(
+            f"{p.source}: positions from its own {p.position_source.split(': ')[-1]}; the speed "
+            f"{speed_m_s:g} m/s given for it (--speed or speed_m_s) is not used")
     if p.position is None:
         if speed_m_s is None:
             raise ValueError(f"{p.source}: no 'x' or 'speed' column and no speed given: add one "

@@ -693,3 +693,12 @@ def test_robust_warnings_and_simulate_orders_the_job(simulated, tmp_path, capsys
     assert main(["estimate", "--job", str(tmp_path / "late" / "job.toml"), "--out",
                  str(tmp_path / "e"), "--no-figure", "--no-rerun"]) == 0
     assert "less than the estimator's settling length 3 m" in capsys.readouterr().out
+
+
+def test_decimal_comma_and_an_unused_speed_are_said(files, capsys):
+    (files / "pass_1.csv").write_text("t;x;acc\n" + "".join(
+        f"{k / FS:.4f};{V * k / FS:.4f};0,1\n".replace(".", ",", 2) for k in range(181)))
+    _fails(files, capsys, "pass_1.csv", "line 2", "a decimal comma?")
+    (files / "pass_1.csv").write_text(_pass_lines())
+    assert _run(files, "--speed", "12") == 0
+    assert "the speed 12 m/s given for it (--speed or speed_m_s) is not used" in capsys.readouterr().out
