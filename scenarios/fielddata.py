@@ -239,14 +239,28 @@ BRIDGE_KNOWN_KEYS = {"frequency_hz": "bridge_frequency_hz", "damping_ratio": "br
 def check_bridge_known(where: str, key: str, value) -> float:
     """A known bridge property, checked: ``frequency_hz`` and ``mass_kg`` finite and > 0,
     ``damping_ratio`` in (0, 1). ``where`` names the file and table or the option."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where}: {key} must be a finite number; got {value!r}")
-    value = float(value)
-    if key == "damping_ratio" and not 0.0 < value < 1.0:
+    value = _number(where, key, value, positive=True)
+    if key == "damping_ratio" and not value < 1.0:
         raise ValueError(f"{where}: {key} must be in (0, 1); got {value:g}")
-    if key != "damping_ratio" and value <= 0.0:
-        raise ValueError(f"{where}: {key} must be > 0; got {value:g}")
     return value
+
+
+def with_bridge_known(job, given: dict):
+    """``job`` with known bridge properties from options (``given``: ``[bridge]`` key ->
+    (option name, value or None)) over the vehicle file's, and f1 checked against the passes'
+    Nyquist frequency (wherever it came from)."""
+    overrides = {BRIDGE_KNOWN_KEYS[key]: check_bridge_known(option, key, value)
+                 for key, (option, value) in given.items() if value is not None}
+    if overrides:
+        job = dataclasses.replace(job, vehicle=dataclasses.replace(job.vehicle, **overrides))
+    f1 = job.vehicle.bridge_frequency_hz
+    nyquist = 0.5 * min(p.sampling_rate_hz for p in job.passes)
+    if f1 is not None and f1 >= nyquist:
+        where = (given["frequency_hz"][0] if "bridge_frequency_hz" in overrides
+                 else f"{job.vehicle.source}: [bridge] frequency_hz")
+        raise ValueError(f"{where}: {f1:g} Hz is not below the passes' Nyquist frequency "
+                         f"{nyquist:g} Hz (a bridge's first frequency is a few Hz)")
+    return job
 
 
 @dataclasses.dataclass

@@ -532,7 +532,7 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out}: exists and is not a folder")
-    files = {out / "profile.csv": None}
+    files = {}
     outputs = {"profile_csv": str(out / "profile.csv"), "summary_json": str(out / "summary.json"),
                "figure_png": None if args.no_figure else str(out / "profile.png"),
                "rerun_rrd": None if args.no_rerun else str(out / "estimate.rrd")}
@@ -550,23 +550,10 @@ def run(args) -> int:
                              added_masses_kg=args.added_mass, speed_m_s=args.speed,
                              band_m=args.band, options=options)
         band = job.band_m
-        overrides = {}
-        for key, option in (("frequency_hz", "bridge_frequency"), ("damping_ratio", "bridge_damping"),
-                            ("mass_kg", "bridge_mass")):
-            value = getattr(args, option)
-            if value is not None:
-                name = fielddata.BRIDGE_KNOWN_KEYS[key]
-                overrides[name] = fielddata.check_bridge_known(f"--{option.replace('_', '-')}",
-                                                               key, value)
-        if overrides:
-            job = dataclasses.replace(job, vehicle=dataclasses.replace(job.vehicle, **overrides))
-        f1 = job.vehicle.bridge_frequency_hz
-        nyquist = 0.5 * min(p.sampling_rate_hz for p in job.passes)
-        if f1 is not None and f1 >= nyquist:
-            where = "--bridge-frequency" if "bridge_frequency_hz" in overrides else \
-                f"{job.vehicle.source}: [bridge] frequency_hz"
-            raise ValueError(f"{where}: {f1:g} Hz is not below the passes' Nyquist frequency "
-                             f"{nyquist:g} Hz (a bridge's first frequency is a few Hz)")
+        job = fielddata.with_bridge_known(job, {
+            "frequency_hz": ("--bridge-frequency", args.bridge_frequency),
+            "damping_ratio": ("--bridge-damping", args.bridge_damping),
+            "mass_kg": ("--bridge-mass", args.bridge_mass)})
         result = estimate(job, args.estimator)
         data = summary(job, result)
         files[out / "profile.csv"] = profile_csv_text(result)
