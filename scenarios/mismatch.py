@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 __all__ = ["Mismatch", "PassSet", "make_passes", "estimate", "score", "delay_record",
+           "delay_channels", "perturbed_vehicle", "true_scenario",
            "ONSET_LENGTH_M", "JUMP_SOLVER_STEP_S", "TARGET_CASES"]
 
 #: Length [m] over which the profile is blended in when the record starts with a jump: 1 cm,
@@ -142,6 +143,56 @@ def delay_record(acc, sampling_rate_hz: float, delay_s: float) -> np.ndarray:
     return LagrangeInterpolator(t, at, 8)(a)
 
 
+def perturbed_vehicle(vehicle, stiffness_error: float = 0.0, damping_error: float = 0.0):
+    """``vehicle`` with its suspension's stiffness times (1 + ``stiffness_error``) and damping
+    times (1 + ``damping_error``): the sprung mass's own spring and dashpot, a quarter car's or a
+    two-axle vehicle's suspensions (the tyres as they are). A ``LinearVehicle`` names no
+    suspension: ``ValueError``."""
+    if not (stiffness_error or damping_error):
+        return vehicle
+    changes = {}
+    for f in dataclasses.fields(vehicle):
+        for kind, error in (("stiffness_N_m", stiffness_error), ("damping_N_s_m", damping_error)):
+            if f.name == kind or f.name.endswith("suspension_" + kind):
+                changes[f.name] = getattr(vehicle, f.name) * (1 + error)
+    if not changes:
+        raise ValueError(f"a {vehicle.model} vehicle names no suspension to perturb")
+    return dataclasses.replace(vehicle, **changes)
+
+
+def true_scenario(scenario, mismatch: Mismatch):
+    """The scenario whose passes carry ``mismatch``'s physical differences from ``scenario``
+    (what the estimators are told): the profile's onset and representation, the suspension's
+    errors (:func:`perturbed_vehicle`) and the added masses'. The timing offset acts on the
+    records (:func:`delay_channels`) and the noise on the sensor, not here."""
+    sc = scenario
+    v = sc.passes[0].speed_m_s
+    fs = sc.sensor.sampling_rate_hz
+    rough = sc.roughness
+    if mismatch.jump_start:
+        rough = rough.with_onset(-sc.approach_length_m, ONSET_LENGTH_M)
+    if mismatch.slope != "analytic":
+        rough = rough.represented(mismatch.slope, v / fs)
+    vehicle = perturbed_vehicle(sc.vehicle, mismatch.stiffness_error, mismatch.damping_error)
+    passes = tuple(dataclasses.replace(p, added_mass_kg=p.added_mass_kg * (1 + mismatch.added_mass_error))
+                   for p in sc.passes)
+    true_sc = dataclasses.replace(sc, roughness=rough, vehicle=vehicle, passes=passes)
+    if mismatch.jump_start:
+        true_sc = dataclasses.replace(true_sc, solver_step_s=min(JUMP_SOLVER_STEP_S, 1.0 / fs))
+    return true_sc
+
+
+def delay_channels(record, sampling_rate_hz: float, delay_s: float):
+    """A copy of an engine ``Record`` whose every accelerometer channel (``channels`` and
+    ``acc``) reads ``delay_s`` late (:func:`delay_record`); positions and truth as they were."""
+    if not delay_s:
+        return record
+    channels = {k: delay_record(v, sampling_rate_hz, delay_s) for k, v in record.channels.items()}
+    primary = record.meta.get("primary_sensor")
+    acc = channels[primary] if primary in channels else delay_record(record.acc, sampling_rate_hz, delay_s)
+    return dataclasses.replace(record, acc=acc, channels=channels)
+
+
 def make_passes(mismatch: Mismatch = Mismatch(), roughness_class: str = "C", seed: int = 1,
                 noise_seed: int = 0, engine: str = "reference", scenario=None) -> PassSet:
     """The paper's two passes (or ``scenario``'s) made with ``mismatch``.
@@ -162,32 +213,18 @@ def make_passes(mismatch: Mismatch = Mismatch(), roughness_class: str = "C", see
     from .model import Sensor, paper
 
     sc = scenario if scenario is not None else paper(roughness_class, seed=seed)
-    v = sc.passes[0].speed_m_s
     fs = sc.sensor.sampling_rate_hz
-    rough = sc.roughness
-    if mismatch.jump_start:
-        rough = rough.with_onset(-sc.approach_length_m, ONSET_LENGTH_M)
-    if mismatch.slope != "analytic":
-        rough = rough.represented(mismatch.slope, v / fs)
     stated = sc.vehicle
-    true_vehicle = dataclasses.replace(stated, stiffness_N_m=stated.stiffness_N_m * (1 + mismatch.stiffness_error),
-                                       damping_N_s_m=stated.damping_N_s_m * (1 + mismatch.damping_error))
-    passes = tuple(dataclasses.replace(p, added_mass_kg=p.added_mass_kg * (1 + mismatch.added_mass_error))
-                   for p in sc.passes)
-    true_sc = dataclasses.replace(sc, roughness=rough, vehicle=true_vehicle, passes=passes,
+    true_sc = dataclasses.replace(true_scenario(sc, mismatch),
                                   sensor=Sensor(sampling_rate_hz=fs,
                                                 noise_percent_rms=mismatch.noise_percent_rms,
                                                 seed=noise_seed))
-    if mismatch.jump_start:
-        true_sc = dataclasses.replace(true_sc, solver_step_s=min(JUMP_SOLVER_STEP_S, 1.0 / fs))
     eng = engines.get(engine)
     records = []
-    for i in range(len(passes)):
-        rec = eng.simulate(true_sc, i)
-        if mismatch.timing_offset_samples:
-            rec = dataclasses.replace(rec, acc=delay_record(rec.acc, fs, mismatch.timing_offset_samples / fs))
+    for i in range(len(sc.passes)):
+        rec = delay_channels(eng.simulate(true_sc, i), fs, mismatch.timing_offset_samples / fs)
         records.append(sensors.apply_to_record(rec, true_sc.sensor, i))
-    masses = [stated.mass_kg + p.added_mass_kg for p in sc.passes]
+    masses = [stated.total_mass_kg + p.added_mass_kg for p in sc.passes]
     return PassSet(scenario=true_sc, records=records, stated_vehicle=stated,
                    stated_masses_kg=masses, mismatch=mismatch)
 

@@ -183,6 +183,34 @@ def test_band_coverage_over_a_monte_carlo_of_mismatched_passes():
 
 
 # ---------------------------------------------------------------- IRI and ERD
+def test_timing_offset_delays_every_channel_of_a_mismatched_pass():
+    # before the fix the sensor read the engine's undelayed channels: the offset did nothing
+    sc = dataclasses.replace(scenarios.paper("C", seed=1, approach_length_m=2.0, departure_length_m=1.0), vehicle=scenarios.vehicle_preset("golden-car"))
+    a = mm.make_passes(mm.Mismatch(), scenario=sc)
+    b = mm.make_passes(mm.Mismatch(timing_offset_samples=0.5), scenario=sc)
+    fs = sc.sensor.sampling_rate_hz
+    for name in ("body", "axle"):
+        clean, late = a.records[0].channels[name], b.records[0].channels[name]
+        shift = np.max(np.abs(late - clean))
+        assert shift > 1e-3 * np.max(np.abs(clean))
+        # a record read half a sample late is close to the midpoints of the clean one (error
+        # ~ h^2 a'' / 8 against the shift's h a' / 2: measured 4 % and 9 % of the shift)
+        mid = 0.5 * (clean[8:-9] + clean[7:-10])
+        assert np.max(np.abs(late[8:-9] - mid)) < 0.2 * shift
+    assert np.array_equal(b.records[0].acc, b.records[0].channels["body"])
+
+
+def test_suspension_errors_change_the_suspension_only():
+    qc = scenarios.vehicle_preset("golden-car")
+    p = mm.perturbed_vehicle(qc, 0.1, -0.2)
+    assert p.suspension_stiffness_N_m == pytest.approx(1.1 * qc.suspension_stiffness_N_m)
+    assert p.suspension_damping_N_s_m == pytest.approx(0.8 * qc.suspension_damping_N_s_m)
+    assert (p.tyre_stiffness_N_m, p.body_mass_kg) == (qc.tyre_stiffness_N_m, qc.body_mass_kg)
+    ta = mm.perturbed_vehicle(scenarios.vehicle_preset("vbi2d-two-axle"), 0.1)
+    assert ta.rear_suspension_stiffness_N_m == pytest.approx(6.6e6)
+    assert ta.front_tyre_stiffness_N_m == 1.75e6
+
+
 @pytest.mark.parametrize("wavelength", [1.0, 2.4, 5.0, 15.4])
 def test_iri_of_a_sinusoid_matches_its_closed_form(wavelength):
     # ASTM E1926's algorithm on 2 km of y = 1 mm sin(2 pi x / lambda) at 1 cm against the golden
