@@ -51,7 +51,7 @@ import numpy as np
 from .band import DEFAULT_BAND_M
 from .filters import butter_bandpass_sos, sosfiltfilt
 from .numerics import DEFAULT_ORDER, integrate
-from .registry import Needs, SinglePassMember, mean_on_grid, register
+from .registry import Needs, NeedsNotMet, SinglePassMember, mean_on_grid, register
 from .vehicle_model import LinearModel
 
 __all__ = ["ContactPointResponse", "contact_displacements", "contact_response",
@@ -73,7 +73,7 @@ def contact_response(model: LinearModel, channels: dict, sampling_rate_hz: float
     names = [c for c in model.sensors if c in channels]
     S = model.sensor_matrix(names)
     if np.linalg.matrix_rank(S) < model.n_dof:
-        raise ValueError(f"the contact-point response needs every DOF's acceleration: the channels "
+        raise NeedsNotMet(f"the contact-point response needs every DOF's acceleration: the channels "
                          f"{names} measure {np.linalg.matrix_rank(S)} of the {model.n_dof} DOFs "
                          f"{list(model.dof_names)}")
     y = np.column_stack([channels[c] for c in names])

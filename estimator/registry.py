@@ -17,7 +17,8 @@ arrays:
 It returns one :class:`ProfileResult`: the profile on a position grid [m], the wavelength band it
 is meant for, a per-sample standard uncertainty (NaN where the method has none) and a status and
 message as ``scipy.integrate.solve_ivp`` gives them. Input that does not meet the member's needs is
-a ``ValueError`` naming the argument; a method that fails on valid input returns status -1.
+a :class:`NeedsNotMet` (a ``ValueError``) naming the argument, other bad input a ``ValueError``; a
+method that fails on valid input returns status -1.
 
 Members: :func:`names`, :func:`get`, :func:`describe`; new ones with :func:`register`. The paper's
 estimator (``paper``) and the robust one (``robust``) are adapted here through their public
@@ -37,7 +38,7 @@ import numpy as np
 from .band import DEFAULT_BAND_M, check_band
 from .vehicle_model import LinearModel
 
-__all__ = ["Needs", "ProfileResult", "Recording", "Member", "SinglePassMember", "mean_on_grid", "register", "get", "names",
+__all__ = ["Needs", "NeedsNotMet", "ProfileResult", "Recording", "Member", "SinglePassMember", "mean_on_grid", "register", "get", "names",
            "describe", "PASSES", "CHANNELS", "VEHICLE_MODELS", "BRIDGE_KNOWLEDGE"]
 
 #: Passes a member needs: one (given more, see the member's ``passes`` option), exactly the first
@@ -54,6 +55,12 @@ BRIDGE_KNOWLEDGE = ("none", "span", "f1", "modes")
 
 #: status codes, as solve_ivp's: 0 success, 1 success with a caveat (the message), -1 failure
 SUCCESS, CAVEAT, FAILED = 0, 1, -1
+
+
+class NeedsNotMet(ValueError):
+    """The data lack something the member needs (passes, masses, channels, contacts, a constant
+    speed, bridge knowledge): the method does not apply to them, as opposed to input that is
+    wrong (a plain ``ValueError``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,7 +159,7 @@ class Recording:
         n = len(passes)
         need_n = 1 if needs.passes == 1 else 2
         if n < need_n:
-            raise ValueError(f"passes: this estimator needs at least {need_n} passes; got {n}")
+            raise NeedsNotMet(f"passes: this estimator needs at least {need_n} passes; got {n}")
         if not (isinstance(sampling_rate_hz, (int, float, np.integer, np.floating))
                 and math.isfinite(sampling_rate_hz) and sampling_rate_hz > 0):
             raise ValueError(f"sampling_rate_hz must be a finite number > 0; got {sampling_rate_hz!r}")
@@ -163,7 +170,7 @@ class Recording:
                              "or a sprung mass's (m, k, c))")
         model = LinearModel.from_vehicle(vehicle)
         if model.n_contacts < needs.min_contacts:
-            raise ValueError(f"vehicle: this estimator needs a vehicle with at least "
+            raise NeedsNotMet(f"vehicle: this estimator needs a vehicle with at least "
                              f"{needs.min_contacts} contacts; it has {model.n_contacts}")
         chans = []
         for j, p in enumerate(passes):
@@ -191,7 +198,7 @@ class Recording:
             if needs.channels == "body+axles":
                 missing = sorted(set(model.sensors) - set(out))
                 if missing:
-                    raise ValueError(f"passes[{j}] lacks the channels {missing} this estimator needs "
+                    raise NeedsNotMet(f"passes[{j}] lacks the channels {missing} this estimator needs "
                                      f"(it uses every channel of the vehicle: {sorted(model.sensors)})")
             chans.append(out)
         sizes = [next(iter(c.values())).size for c in chans]
@@ -219,13 +226,13 @@ class Recording:
             constant.append(bool(np.max(np.abs(dx - mean)) <= 1e-6 * mean))
         if needs.constant_speed and not all(constant):
             bad = constant.index(False)
-            raise ValueError(f"positions_m[{bad}]: this estimator needs a constant speed (the "
+            raise NeedsNotMet(f"positions_m[{bad}]: this estimator needs a constant speed (the "
                              f"positions are not uniform in time)")
         masses = None
         if masses_kg is not None:
             masses = _per_pass("masses_kg", masses_kg, n, positive=True)
         elif needs.masses:
-            raise ValueError("masses_kg is required (each pass's total vehicle mass [kg])")
+            raise NeedsNotMet("masses_kg is required (each pass's total vehicle mass [kg])")
         bridge = dict(bridge or {})
         unknown = set(bridge) - {"span_m", "frequency_hz", "damping_ratio", "mass_kg"}
         if unknown:
@@ -235,7 +242,7 @@ class Recording:
                     "modes": ("span_m", "frequency_hz")}[needs.bridge]
         missing = [k for k in required if bridge.get(k) is None]
         if missing:
-            raise ValueError(f"bridge: this estimator needs {', '.join(missing)}")
+            raise NeedsNotMet(f"bridge: this estimator needs {', '.join(missing)}")
         return cls(channels=chans, x=xs, sampling_rate_hz=fs, masses_kg=masses, vehicle=model,
                    bridge=bridge, speeds_m_s=np.array(speeds), constant_speed=constant)
 

@@ -23,6 +23,7 @@ COMMANDS = {
     "bench": ("scenarios.commands.bench", "print the speed figures (median of repeats)"),
     "study": ("scenarios.commands.study", "run a built-in assumption-violation study"),
     "sweep": ("scenarios.commands.sweep", "run a custom parameter sweep from a TOML file"),
+    "benchmark": ("scenarios.commands.benchmark", "every registered estimator on the same cases, scored alike"),
     "estimate": ("scenarios.commands.estimate", "estimate a roughness profile from measured passes"),
     "simulate": ("scenarios.commands.simulate", "write a scenario's simulated passes as files"),
     "score": ("scenarios.commands.score", "score an estimate against a reference profile (and IRI)"),

@@ -8,12 +8,33 @@ import time
 
 import numpy as np
 
-__all__ = ["Run", "run", "evaluate", "estimate_from_records", "ESTIMATORS", "band_metrics",
-           "sprung_mass_model", "bridge_modes"]
+__all__ = ["Run", "run", "evaluate", "estimate_from_records", "ESTIMATORS", "estimator_names",
+           "band_metrics", "sprung_mass_model", "bridge_modes", "instrumented_vehicle",
+           "bridge_knowledge", "registry_inputs", "not_applicable", "EstimatorFailed"]
 
-#: Estimators by name: the paper's faithful double-pass method (eqs. 26-28, known initial state,
-#: first two passes) and the robust multi-pass estimator of ``estimator.robust``.
-ESTIMATORS = ("paper", "robust")
+
+def estimator_names() -> list:
+    """The estimators selectable by name: ``"paper"`` (the paper's faithful double-pass method,
+    eqs. 26-28, known initial state, first two passes) and ``"robust"`` (``estimator.robust``),
+    both from the scenario's inputs here, then every other member of the estimator registry
+    (``estimator.registry.names()``: the literature's ``tikhonov``, ``contact_point``, ``kalman``,
+    ``two_axle``, and any registered later), run on the records through the registry's
+    interface (:func:`registry_inputs`)."""
+    from estimator import registry
+
+    return ["paper", "robust"] + [n for n in registry.names() if n not in ("paper", "robust")]
+
+
+def __getattr__(name):
+    # ESTIMATORS is computed when read, so that members registered after this module was
+    # imported are selectable too (and importing scenarios.runs does not import the estimators)
+    if name == "ESTIMATORS":
+        return tuple(estimator_names())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class EstimatorFailed(RuntimeError):
+    """A registry member returned status -1 (a failure on valid input); the message is its."""
 
 
 @dataclasses.dataclass
@@ -27,8 +48,9 @@ class Run:
     records : list of engines.Record
         One per pass, as the sensor read them (``acc`` carries the sensor's errors; the clean
         acceleration is ``truth["acc_clean"]``).
-    estimate : estimator.Estimate or estimator.RobustEstimate
-        The estimated profile (``.x``, ``.roughness``).
+    estimate : estimator.Estimate, estimator.RobustEstimate or estimator.ProfileResult
+        The estimated profile (``.x``, ``.roughness``); a registry member's result for the
+        names other than "paper" and "robust".
     true_roughness : ndarray
         R at ``estimate.x``.
     metrics : dict
@@ -37,7 +59,7 @@ class Run:
         the estimate and the truth, with ``band_m`` the band [m]; wall times [s] and the
         lift-off fraction of the passes.
     estimator : str
-        The estimator's name (:data:`ESTIMATORS`).
+        The estimator's name (:func:`estimator_names`).
     """
 
     scenario: object
@@ -68,11 +90,13 @@ def _paper_estimate(scenario, records, integration_order=None, initial_state="kn
         raise ValueError(f"estimator.initial_state must be 'known' or 'zero'; got {initial_state!r}")
     if record_start not in ("approach", "bridge"):
         raise ValueError(f"estimator.record_start must be 'approach' or 'bridge'; got {record_start!r}")
+    from estimator.registry import NeedsNotMet
+
     if len(records) < 2:
-        raise ValueError("the double-pass estimate needs two passes")
+        raise NeedsNotMet("the double-pass estimate needs two passes")
     p1, p2 = scenario.passes[0], scenario.passes[1]
     if require_equal_speeds and abs(p1.speed_m_s - p2.speed_m_s) > 1e-12 * p1.speed_m_s:
-        raise ValueError(f"the paper's estimator needs equal speeds; got {p1.speed_m_s} and {p2.speed_m_s} m/s")
+        raise NeedsNotMet(f"the paper's estimator needs equal speeds; got {p1.speed_m_s} and {p2.speed_m_s} m/s")
     body, k, c = sprung_mass_model(scenario)
     m1, m2 = body + p1.added_mass_kg, body + p2.added_mass_kg
     opts = {} if integration_order is None else {"integration_order": int(integration_order)}
@@ -105,10 +129,13 @@ def _paper_estimate(scenario, records, integration_order=None, initial_state="kn
 def sprung_mass_model(scenario) -> tuple:
     """(m, k, c) of the sprung mass the estimators assume: the paper's vehicle itself, or a
     quarter car's body on its suspension (its massless-wheel assumption; the added mass goes on
-    the body). Raises ``ValueError`` for a vehicle that has no such reading."""
+    the body). Raises ``estimator.registry.NeedsNotMet`` (a ``ValueError``) for a vehicle that
+    has no such reading."""
+    from estimator.registry import NeedsNotMet
+
     reading = getattr(scenario.vehicle, "sprung_mass_equivalent", None)
     if reading is None:
-        raise ValueError(f"the estimators assume a sprung mass on one suspension; a "
+        raise NeedsNotMet(f"the estimators assume a sprung mass on one suspension; a "
                          f"{scenario.vehicle.model} vehicle has none (use a sprung-mass or "
                          f"quarter-car vehicle)")
     return reading()
@@ -172,6 +199,56 @@ def _robust_estimate(scenario, records, bridge_modes_from="fe", vehicle_channels
     return est.estimate([r.acc for r in records], masses, speeds, fs, **motion)
 
 
+def instrumented_vehicle(scenario):
+    """The instrumented vehicle's ``engines.VehicleSystem`` as the engines see it in the first
+    pass (``engines.Problem.from_scenario(scenario).vehicle``, the first pass's added mass
+    included); with traffic on the road in that pass, its own block of that combined system (the
+    same DOFs, contacts and sensors, without the other vehicles')."""
+    from engines.problem import Problem
+
+    if getattr(scenario.passes[0], "traffic", ()):
+        return scenario.vehicle.system().with_added_mass(float(scenario.passes[0].added_mass_kg))
+    return Problem.from_scenario(scenario).vehicle
+
+
+def bridge_knowledge(bridge, level: str) -> dict:
+    """What a registry member is told of ``bridge`` for its ``Needs.bridge`` ``level``
+    (``estimator.registry.BRIDGE_KNOWLEDGE``): nothing; the span [m]; and the first natural
+    frequency [Hz] (the FE model's), the damping ratio and the mass m-bar L [kg]."""
+    if level == "none":
+        return {}
+    if level == "span":
+        return {"span_m": float(bridge.span_m)}
+    return {"span_m": float(bridge.span_m), "frequency_hz": float(bridge.frequencies_hz(1)[0]),
+            "damping_ratio": float(bridge.damping_ratio), "mass_kg": float(bridge.mass_kg)}
+
+
+def registry_inputs(scenario, records, needs) -> dict:
+    """The keyword arguments of ``estimator.registry.Member.estimate`` from the sensor's
+    ``records`` of ``scenario``: every accelerometer channel of each pass, the sampling rate,
+    each record's reference-contact positions, each pass's total mass (the vehicle's and its
+    added mass, ``Scenario.vehicle_mass_kg``), the vehicle (:func:`instrumented_vehicle`) and
+    the bridge knowledge ``needs.bridge`` asks for (:func:`bridge_knowledge`). Nothing is taken
+    from the records' truth."""
+    passes = [dict(r.channels) or {r.meta.get("primary_sensor") or "body": r.acc} for r in records]
+    return {"passes": passes, "sampling_rate_hz": float(scenario.sensor.sampling_rate_hz),
+            "positions_m": [np.asarray(r.x, dtype=float) for r in records],
+            "masses_kg": [scenario.vehicle_mass_kg(i) for i in range(len(records))],
+            "vehicle": instrumented_vehicle(scenario),
+            "bridge": bridge_knowledge(scenario.bridge, needs.bridge)}
+
+
+def _registry_estimate(scenario, records, name, **options):
+    """A registry member (``estimator.registry.get(name, **options)``) on the records."""
+    from estimator import registry
+
+    member = registry.get(name, **options)
+    out = member.estimate(**registry_inputs(scenario, records, member.needs))
+    if not out.success:
+        raise EstimatorFailed(f"{name}: {out.message}")
+    return out
+
+
 def estimate_from_records(scenario, records, estimator: str = "paper", **options):
     """The estimate from the records of ``scenario``.
 
@@ -179,12 +256,22 @@ def estimate_from_records(scenario, records, estimator: str = "paper", **options
     initial state of each pass (the paper's assumption); ``options`` go to
     ``DoublePassEstimator``. ``estimator="robust"``: ``estimator.RobustEstimator`` on all the
     records, nothing taken from the truth; ``options`` go to its constructor (e.g. ``band_m``).
+    Any other name of :func:`estimator_names`: that member of ``estimator.registry`` on the
+    records through :func:`registry_inputs` (nothing from the truth); ``options`` go to its
+    constructor; it returns an ``estimator.ProfileResult`` (status 1: a caveat in its message).
+
+    Raises ``estimator.registry.NeedsNotMet`` where the estimator does not apply to the case
+    (too few passes or contacts, no sprung-mass reading, ...), :class:`EstimatorFailed` where a
+    member fails on valid input (status -1), ``ValueError`` for an unknown name or option.
     """
     if estimator == "paper":
         return _paper_estimate(scenario, records, **options)
     if estimator == "robust":
         return _robust_estimate(scenario, records, **options)
-    raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}; got {estimator!r}")
+    names = estimator_names()
+    if estimator not in names:
+        raise ValueError(f"estimator must be one of {', '.join(names)}; got {estimator!r}")
+    return _registry_estimate(scenario, records, estimator, **options)
 
 
 def band_metrics(x, estimated, true, span_m: float, band_m) -> dict:
@@ -209,22 +296,25 @@ def run(scenario, engine: str = "reference", estimator: str = "paper", band_m=No
     scenario : Scenario
     engine : str or engines.Engine
         An engine name (``engines.names()``) or instance.
-    estimator : {"paper", "robust"} or None
-        The estimator (:data:`ESTIMATORS`); None simulates and reads the passes only.
+    estimator : str or None
+        The estimator (:func:`estimator_names`: "paper", "robust", "tikhonov", ...); None
+        simulates and reads the passes only.
     band_m : (float, float), optional
         Wavelength band [m] of the band-limited metrics (default ``estimator.DEFAULT_BAND_M``,
-        0.5 m to 10 m); the robust estimator estimates in the same band unless
-        ``estimator_options`` set its own ``band_m``.
+        0.5 m to 10 m); the robust estimator and the registry's members estimate in the same
+        band unless ``estimator_options`` set their own ``band_m``.
     estimator_options
-        Passed to the estimator (``DoublePassEstimator`` or ``RobustEstimator``).
+        Passed to the estimator (``DoublePassEstimator``, ``RobustEstimator`` or the registry
+        member's constructor).
     """
     import engines
     import estimator as est_pkg
 
     from .sensors import apply_to_record
 
-    if estimator is not None and estimator not in ESTIMATORS:
-        raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)} or None; got {estimator!r}")
+    names = estimator_names()
+    if estimator is not None and estimator not in names:
+        raise ValueError(f"estimator must be one of {', '.join(names)} or None; got {estimator!r}")
     band = est_pkg.check_band(est_pkg.DEFAULT_BAND_M if band_m is None else band_m)
     eng = engines.get(engine) if isinstance(engine, str) else engine
     start = time.perf_counter()
@@ -245,18 +335,19 @@ def run(scenario, engine: str = "reference", estimator: str = "paper", band_m=No
 
 def evaluate(scenario, records, estimator: str = "paper", band_m=None, **options):
     """The pipeline's second half, shared by :func:`run`, the sweeps and studies: the estimate
-    of ``estimator`` (:data:`ESTIMATORS`) from the sensor's ``records``, and its score against
+    of ``estimator`` (:func:`estimator_names`) from the sensor's ``records``, and its score against
     the scenario's true roughness.
 
     Returns ``(estimate, true_roughness, metrics)``: err1 [m] and err2 [fraction] over the
     bridge span (paper eqs. 33-34; err2 NaN on a smooth bridge), err1_band and err2_band after
     the same band-limiting operator on both, band_m, estimate_wall_s. The robust estimator
-    estimates in ``band_m`` (default ``estimator.DEFAULT_BAND_M``) unless ``options`` say.
+    and the registry's members estimate in ``band_m`` (default ``estimator.DEFAULT_BAND_M``)
+    unless ``options`` say. Raises what :func:`estimate_from_records` raises.
     """
     import estimator as est_pkg
 
     band = est_pkg.check_band(est_pkg.DEFAULT_BAND_M if band_m is None else band_m)
-    if estimator == "robust":
+    if estimator != "paper":
         options.setdefault("band_m", band)
     start = time.perf_counter()
     est = estimate_from_records(scenario, records, estimator=estimator, **options)

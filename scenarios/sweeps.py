@@ -47,7 +47,7 @@ import numpy as np
 from . import conditions as _conditions
 
 __all__ = ["Sweep", "PARAMETERS", "run_sweep", "SweepResult", "execute_task", "build_scenario",
-           "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor",
+           "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor", "task_function",
            "DaskExecutor", "make_executor", "SweepProgress", "group_summary", "load_spec",
            "EXAMPLE_TOML", "parent_rss_mb"]
 
@@ -61,7 +61,8 @@ SECTIONS = ("bridge", "vehicle", "sensor", "physics")
 ROUGHNESS_FIELDS = ("n_waves", "n_lower", "n_upper", "n_ref", "waviness", "gd_n0")
 #: Estimator options: "estimator.initial_state", ... (also the sweep's [estimator] table).
 ESTIMATOR_OPTIONS = {
-    "name": "paper",                # the estimator: "paper" (eqs. 26-28) or "robust"
+    "name": "paper",                # the estimator: "paper" (eqs. 26-28), "robust", or a member
+                                    # of estimator.registry ("tikhonov", "kalman", ...)
     "integration_order": None,      # None: the estimator's default
     "initial_state": "known",       # "known": the true u, du/dt at the record's start; "zero"
     "record_start": "approach",     # "approach": x0 = -approach length; "bridge": wheel at x = 0
@@ -264,6 +265,12 @@ class Sweep:
         Default estimator options (:data:`ESTIMATOR_OPTIONS`); ``estimator.*`` parameters override.
     seed_keys : tuple of str, optional
         The parameters each run's seed derives from (default: all but engine and estimator.*).
+    task : str, optional
+        Another run function than :func:`execute_task`, as ``"scenarios.<module>:<function>"``
+        (plain data, so workers import it); the module's ``TASK_PARAMETERS`` names the extra
+        parameters it reads (e.g. ``scenarios.benchmark``: one simulation, every estimator).
+    outputs : tuple of str
+        The extra columns the task's rows carry (after the standard ones).
     """
 
     name: str
@@ -273,6 +280,8 @@ class Sweep:
     engine: str = "reference"
     estimator: dict = dataclasses.field(default_factory=dict)
     seed_keys: tuple | None = None
+    task: str = ""
+    outputs: tuple = ()
 
     def __post_init__(self):
         from .validate import integer
@@ -285,7 +294,9 @@ class Sweep:
             raise ValueError("a sweep needs at least one run")
         object.__setattr__(self, "seed", integer(self.seed, "sweep seed", -2**63, 2**63 - 1))
         _check_engines(self)
-        bad = sorted({k for r in self.runs for k in r if not _known_parameter(k) or
+        extra = getattr(_task_module(self.task), "TASK_PARAMETERS", ()) if self.task else ()
+        object.__setattr__(self, "outputs", tuple(str(c) for c in self.outputs))
+        bad = sorted({k for r in self.runs for k in r if not (_known_parameter(k) or k in extra) or
                       (k in RESERVED and k != "engine")})
         if bad:
             raise ValueError(f"unknown sweep parameters {bad}; use tags {list(TAG_KEYS)}, "
@@ -388,13 +399,16 @@ class Sweep:
 
     def columns(self) -> list:
         """The results file's columns."""
-        return list(_HEAD) + self.param_names() + list(METRICS) + list(TIMING)
+        return list(_HEAD) + self.param_names() + list(METRICS) + list(TIMING) + list(self.outputs)
 
     def to_spec(self) -> dict:
         """Plain data that :class:`Sweep` (not ``from_spec``) rebuilds; saved as sweep.json."""
-        return {"name": self.name, "seed": self.seed, "engine": self.engine,
+        spec = {"name": self.name, "seed": self.seed, "engine": self.engine,
                 "estimator": dict(self.estimator), "seed_keys": None if self.seed_keys is None
                 else list(self.seed_keys), "base": self.base, "runs": [dict(r) for r in self.runs]}
+        if self.task:                    # only then: the digests of plain sweeps stay as they were
+            spec.update({"task": self.task, "outputs": list(self.outputs)})
+        return spec
 
     def digest(self) -> str:
         """Hash of the sweep's definition (the name aside): guards a results folder on resume."""
@@ -548,11 +562,28 @@ def _read_with_sensor(sc, records) -> list:
     return [apply_to_record(r, sc.sensor, i) for i, r in enumerate(records)]
 
 
+def _task_module(task: str):
+    """The module of a sweep's ``task`` ("scenarios.<module>:<function>")."""
+    import importlib
+    module, _, func = str(task).partition(":")
+    if not (module.startswith("scenarios.") and func.isidentifier()):
+        raise ValueError(f"a sweep's task must be 'scenarios.<module>:<function>'; got {task!r}")
+    return importlib.import_module(module)
+
+
+def task_function(task: str = ""):
+    """The run function of a sweep's ``task`` (default :func:`execute_task`)."""
+    if not task:
+        return execute_task
+    return getattr(_task_module(task), task.partition(":")[2])
+
+
 def _estimate_and_score(sc, records, options: dict):
     """The run's estimate and metrics through the one pipeline (``scenarios.runs.evaluate``):
     ``options["name"]`` picks the estimator; the paper's takes the sweep's options (and assumes
-    the first pass's speed for both: a speed mismatch it does not know of)."""
-    from .runs import evaluate
+    the first pass's speed for both: a speed mismatch it does not know of); the others
+    (``scenarios.runs.estimator_names``) take none of them."""
+    from .runs import estimator_names, evaluate
 
     options = dict(options)
     name = options.pop("name", "paper") or "paper"
@@ -560,9 +591,10 @@ def _estimate_and_score(sc, records, options: dict):
         options["require_equal_speeds"] = False
         options = {k: v for k, v in options.items() if v is not None or k != "integration_order"}
         return evaluate(sc, records, "paper", **options)
-    if name == "robust":                     # the paper estimator's options do not apply
-        return evaluate(sc, records, "robust")
-    raise ValueError(f"estimator.name must be 'paper' or 'robust'; got {name!r}")
+    names = estimator_names()
+    if name in names:                        # the paper estimator's options do not apply
+        return evaluate(sc, records, name)
+    raise ValueError(f"estimator.name must be one of {', '.join(names)}; got {name!r}")
 
 
 _ENGINES: dict = {}
@@ -1255,6 +1287,7 @@ def _typed_rows(sweep: Sweep, raw: list[dict]) -> list[dict]:
             except ValueError:
                 row[k] = math.nan
         row["worker"] = r["worker"]
+        row.update({k: r.get(k, "") for k in sweep.outputs})    # as read (the task's columns)
         out.append(row)
     return out
 
@@ -1372,7 +1405,7 @@ def _run_sweep_locked(sweep, out, executor, *, progress, retry_failed, fresh, ma
             cpu_before = _cpu_times()
             start = time.perf_counter()
             try:
-                gen = executor.map_unordered(execute_task, (
+                gen = executor.map_unordered(task_function(sweep.task), (
                     {**t, "memory_limit_bytes": memory_limit_bytes}
                     for t in sweep.tasks() if t["run_id"] in todo_set))
                 for row in gen:

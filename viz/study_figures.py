@@ -17,7 +17,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from .figures import save_figure  # noqa: E402
 
 __all__ = ["ablation_bars", "atlas_heatmap", "atlas_curves", "sweep_figure", "condition_curves",
-           "mismatch_curves"]
+           "mismatch_curves", "benchmark_curves"]
 
 
 def _positive(values):
@@ -201,12 +201,23 @@ def condition_curves(panels: dict, path) -> None:
         ax.set_title(name, fontsize=9)
         ax.set_xlabel(p["x_label"], fontsize=7)
         ax.set_ylabel("band err2 [%]", fontsize=7)
+    _finish_grid(fig, axes, len(names), "Field conditions, each alone from the paper's case (class C)",
+                 path, legend_fontsize=6)
+
+
+def _finish_grid(fig, axes, used, title, path, legend_fontsize=7) -> None:
+    """A grid of log-scale panels: grid and small ticks on the ``used`` ones, the rest blank,
+    the legend of every panel's lines in the first, the title, saved to ``path``."""
+    handles = {}
+    for ax in axes.ravel()[:used]:
         ax.grid(alpha=0.3, which="both")
         ax.tick_params(labelsize=7)
-    for ax in axes.ravel()[len(names):]:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    for ax in axes.ravel()[used:]:
         ax.axis("off")
-    axes.ravel()[0].legend(fontsize=6)
-    fig.suptitle("Field conditions, each alone from the paper's case (class C)", fontsize=10)
+    axes.ravel()[0].legend(list(handles.values()), list(handles), fontsize=legend_fontsize)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -245,3 +256,42 @@ def mismatch_curves(table, axes, path, estimators) -> None:
     fig.suptitle("err2 against model mismatch (paper's case; each mismatch alone)", fontsize=10)
     fig.subplots_adjust(left=0.06, right=0.98, bottom=0.12, top=0.92, wspace=0.3, hspace=0.25)
     fig.savefig(path, dpi=100)
+
+
+def benchmark_curves(cells, estimators, path) -> bool:
+    """``vbi benchmark``'s figure: one panel per (engine, vehicle, mismatch), band err2 [%]
+    (log) against the sensor noise, a line per estimator (the mean over the classes; the bar
+    reaches the worst case), from ``scenarios.benchmark.summarize``'s cells. False (nothing
+    written) when no estimate was scored."""
+    panels = list(dict.fromkeys((c["engine"], c["vehicle_preset"], c["mismatch"]) for c in cells))
+    if not any(c["err2_band_mean_pct"] is not None and math.isfinite(c["err2_band_mean_pct"]) for c in cells):
+        return False
+    cols = min(3, len(panels))
+    rows = int(math.ceil(len(panels) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.4 * rows), squeeze=False)
+    for ax, (eng, veh, mm) in zip(axes.ravel(), panels):
+        mine = [c for c in cells if (c["engine"], c["vehicle_preset"], c["mismatch"]) == (eng, veh, mm)]
+        noise = sorted({c["noise_pct"] for c in mine})
+        for i, name in enumerate(estimators):
+            mean, worst = [], []
+            for nz in noise:
+                sel = [c for c in mine if c["estimator"] == name and c["noise_pct"] == nz]
+                # (a summary read back from JSON holds null where the table has NaN)
+                m = [math.nan if c["err2_band_mean_pct"] is None else c["err2_band_mean_pct"] for c in sel]
+                w = [math.nan if c["err2_band_worst_pct"] is None else c["err2_band_worst_pct"] for c in sel]
+                ok = bool(m) and all(math.isfinite(v) for v in m)
+                mean.append(float(np.mean(m)) if ok else math.nan)
+                worst.append(float(np.max(w)) if ok else math.nan)
+            mean, worst = _positive(mean), _positive(worst)
+            if not np.isfinite(mean).any():
+                continue
+            color = plt.get_cmap("tab10")(i % 10)
+            ax.errorbar(noise, mean, yerr=[np.zeros_like(mean), np.nan_to_num(worst - mean)],
+                        fmt="o-", ms=3, lw=1.2, capsize=2, color=color, label=name)
+        ax.set_yscale("log")
+        ax.set_title(f"{veh}, mismatch {mm}" + (f" ({eng})" if eng != "reference" else ""), fontsize=9)
+        ax.set_xlabel("sensor noise [% of RMS]", fontsize=8)
+        ax.set_ylabel("band err2 [%] (mean, bar to worst)", fontsize=8)
+    _finish_grid(fig, axes, len(panels), "Estimators on the same cases: band err2 (0.5-10 m) over "
+                 "the span", path)
+    return True
