@@ -80,7 +80,7 @@ from .interp import LagrangeInterpolator
 from .modes import BridgeModes
 from .numerics import DEFAULT_ORDER, integrate
 
-__all__ = ["RobustEstimator", "RobustEstimate", "wheel_profile", "bridge_regressor",
+__all__ = ["RobustEstimator", "RobustEstimate", "residual_warning", "wheel_profile", "bridge_regressor",
            "BRIDGE_MODELS"]
 
 GRAVITY = 9.81
@@ -832,7 +832,8 @@ class RobustEstimate:
     noise_std_band : float
         Estimated standard deviation [m] of one pass's band-limited wheel-profile noise.
     wheel_profiles : ndarray
-        (n_passes, n) per-pass wheel profiles on ``x`` (detrended, not band-limited).
+        (n_passes, n) per-pass wheel profiles on ``x`` (detrended, not band-limited); with a
+        linear vehicle, one row per pass and contact (``vehicle["entries"]``: [pass, contact]).
     n_passes : int
     vehicle : dict
         The vehicle's parameters: ``fitted`` (whether the passes were used), and when fitted
@@ -851,7 +852,8 @@ class RobustEstimate:
         along ``x`` (before the bridge term is removed): where the deck is, the passes differ by
         its response to their different weights and speeds.
     diagnostics : dict
-        With ``diagnose``: ``mirror``, the fraction of the deviations' variance the best bridge
+        ``residual``: the passes' band-limited residual about the fit on and off the deck
+        (:func:`residual_warning`). With ``diagnose``: ``mirror``, the fraction of the deviations' variance the best bridge
         explains with theta >= 0 (``positive``) and with theta <= 0 (``negative``, a deck rising
         under the heavier pass: a negated record), over the search's frequency grid.
     """
@@ -874,6 +876,29 @@ class RobustEstimate:
     std_parts: dict = dataclasses.field(default_factory=dict)
     deviation_band: np.ndarray | None = None
     diagnostics: dict = dataclasses.field(default_factory=dict)
+
+
+#: The residual on the deck counts as "far above the noise" at this many times its RMS off the
+#: deck, once it is also this fraction of the profile's RMS (below that a noise-free record's
+#: numerical residual, 1e-6 of the profile, would trip the ratio). Measured (paper's case,
+#: seeds 1-2): no disturbance 1.1-1.4 times at 1 % noise; a second vehicle 0.5-2 times as
+#: heavy in one pass only 1.7-12 times (0.4-2.6 % of the profile).
+RESIDUAL_RATIO_WARN, RESIDUAL_PROFILE_WARN = 3.0, 0.003
+
+
+def residual_warning(result) -> str | None:
+    """The warning for passes that differ on the deck far more than the model and the noise
+    allow (:data:`RESIDUAL_RATIO_WARN`), from ``result.diagnostics["residual"]``, or None. A
+    disturbance that is the same in every pass (a vehicle at the same place each time) leaves
+    no residual and is not seen."""
+    r = result.diagnostics.get("residual") or {}
+    ratio, share = r.get("on_to_off", float("nan")), r.get("on_deck_to_profile", float("nan"))
+    if not (ratio > RESIDUAL_RATIO_WARN and share > RESIDUAL_PROFILE_WARN):
+        return None
+    return (f"the passes differ on the deck {ratio:.1f} times more than off it after the bridge "
+            f"term ({100 * share:.2g} % of the profile's RMS): something on the deck differs "
+            f"between passes that the model does not describe (another vehicle on the bridge, a "
+            f"bridge that changed); the estimate there is biased by it")
 
 
 # ------------------------------------------------------------------------------------ estimator
@@ -1088,7 +1113,7 @@ class RobustEstimator:
     def _estimate_vehicle(self, passes, masses_kg, speeds_m_s, sampling_rate_hz, start_positions_m,
                           positions_m, vehicle):
         """:meth:`estimate` with a linear vehicle (see its ``vehicle``)."""
-        from .contact_point import combined_contact_response
+        from .contact_point import channel_noise, combined_contact_response
         from .vehicle_model import LinearModel
 
         base = LinearModel.from_vehicle(vehicle)
@@ -1106,12 +1131,22 @@ class RobustEstimator:
         speeds = _per_pass("speeds_m_s", speeds_m_s, n) if need_speed else np.full(n, np.nan)
         starts = _per_pass("start_positions_m", start_positions_m, n, positive=False)
         total = float(base.gravity_vector @ base.M @ base.gravity_vector)
-        entries, entry_mass, entry_fs, entry_x, loads, psds = [], [], [], [], [], []
-        for j, channels in enumerate(passes):
-            chans = {k: self._check_acc(j, v) for k, v in channels.items()}
+        entries, entry_mass, entry_fs, entry_x, loads, psds, responses = [], [], [], [], [], [], []
+        checked = [{k: self._check_acc(j, v) for k, v in channels.items()}
+                   for j, channels in enumerate(passes)]
+        if any(set(c) != set(checked[0]) for c in checked):
+            raise ValueError(f"every pass must hold the same channels; got "
+                             f"{[sorted(c) for c in checked]}")
+        models = [LinearModel.from_vehicle(base, added_mass_kg=float(masses[j]) - total)
+                  for j in range(n)]
+        # the same sensors in every pass: their noise from all passes' residuals together
+        noise = channel_noise(list(zip(models, checked)), fs, self.integration_order)
+        for j, chans in enumerate(checked):
             size = next(iter(chans.values())).size
-            model = LinearModel.from_vehicle(base, added_mass_kg=float(masses[j]) - total)
-            resp = combined_contact_response(model, chans, float(fs[j]), self.integration_order)
+            model = models[j]
+            resp = combined_contact_response(model, chans, float(fs[j]), self.integration_order,
+                                             noise_std=noise)
+            responses.append(resp)
             w, f = resp.w, resp.f
             psds.extend(functools.partial(_contact_psd, resp, k) for k in range(model.n_contacts))
             if positions_m[j] is None:
@@ -1142,8 +1177,16 @@ class RobustEstimator:
         # the fit's weighting: each contact's own noise spectrum (the channels' noise through
         # the combination), not the sprung mass's
         profiles.noise_psd = psds
-        return self._estimate(entries, np.asarray(entry_mass), np.asarray(entry_fs),
-                              entry_x, profiles=profiles, loads=loads)
+        result = self._estimate(entries, np.asarray(entry_mass), np.asarray(entry_fs),
+                                entry_x, profiles=profiles, loads=loads)
+        nc = base.n_contacts
+        result.vehicle.update(
+            model="linear", dof_names=list(base.dof_names), contacts=nc,
+            contact_offsets_m=base.offsets_m.tolist(),
+            entries=[[j, k] for j in range(n) for k in range(nc)],
+            channel_noise_std=[dict(zip(r.channels, r.noise_std.tolist())) for r in responses],
+            channel_noise_estimated=True)
+        return result
 
     # ------------------------------------------------------------------ internals
     def _check_acc(self, j, acc):
@@ -1574,7 +1617,7 @@ class RobustEstimator:
         timing = {"acc_delay_s": self.acc_delay_s, "damper_delay_s": self.damper_delay_s,
                   "std_s": self._timing_std(float(np.min(fs)))}
         deviation = np.sqrt((cnt[:, None] * st["Dband"] ** 2).sum(axis=0) / n)
-        diagnostics = {}
+        diagnostics = {"residual": self._residual_on_deck(grid, valid, resid_band, cnt, rough_band)}
         if self.diagnose and identify:
             # a negated record: the deck would rise under the heavier pass, so the best bridge
             # has theta < 0 (which the fit excludes)
@@ -1614,6 +1657,28 @@ class RobustEstimator:
             bridge_term_band=theta_used * cbar_band, noise_std_band=math.sqrt(sigma2),
             wheel_profiles=w, n_passes=n, vehicle=vehicle_info, timing=timing,
             std_parts=parts, deviation_band=deviation, diagnostics=diagnostics)
+
+    def _residual_on_deck(self, grid, valid, resid_band, cnt, rough_band) -> dict:
+        """The passes' band-limited residual about the fitted model (what neither the profile nor
+        the bridge term explains), RMS on the deck and off it (before and after, half the band's
+        longest wavelength away from the supports, where the band limit mixes them), and
+        relative to the profile's band-limited RMS on the deck. Off the deck the residual is the
+        sensor's noise; on it, also what the model of the deck misses: another vehicle on the
+        bridge, a bridge that changed between passes."""
+        idx = np.arange(grid.size)
+        use = idx >= (valid.start or 0)
+        margin = 0.5 * self.band_m[1]
+        deck = use & (grid >= 0.0) & (grid <= self.span_m)
+        off = use & ((grid < -margin) | (grid > self.span_m + margin))
+        w = cnt / cnt.sum()
+        ms = (w[:, None] * resid_band ** 2).sum(axis=0)
+        on_rms = float(np.sqrt(ms[deck].mean())) if deck.any() else float("nan")
+        off_rms = float(np.sqrt(ms[off].mean())) if off.sum() >= 8 else float("nan")
+        prof = float(np.sqrt(np.mean(rough_band[deck] ** 2))) if deck.any() else float("nan")
+        return {"on_deck_rms_m": on_rms, "off_deck_rms_m": off_rms,
+                "on_to_off": on_rms / off_rms if off_rms > 0 else float("nan"),
+                "on_deck_to_profile": on_rms / prof if prof > 0 else float("nan"),
+                "off_deck_samples": int(off.sum())}
 
     def _delayed(self, xs, fs):
         """The positions the samples belong to under the stated timing: sample t records the
