@@ -55,7 +55,15 @@ from .registry import Needs, NeedsNotMet, SinglePassMember, mean_on_grid, regist
 from .vehicle_model import LinearModel
 
 __all__ = ["ContactPointResponse", "contact_displacements", "contact_response",
-           "CombinedContactResponse", "combined_contact_response", "channel_noise"]
+           "CombinedContactResponse", "combined_contact_response", "channel_noise",
+           "SuspensionFit", "fit_suspension", "NOISE_FLOOR"]
+
+#: The least noise a channel is credited with, as a fraction of its RMS (a 120 dB dynamic
+#: range, beyond any accelerometer's). Noise-free records otherwise take their weights from
+#: whatever model error the residual holds: at 1e-9, VBI-2D's truck with an unstated half-sample
+#: damper delay, class A, got a body channel weighted 1e7 times an axle's and a bridge fit at
+#: 2.100 Hz / 125 t (band err2 10.8 %); at 1e-6, 2.084 Hz and 0.78 %, as without the delay.
+NOISE_FLOOR = 1e-6
 
 
 def contact_displacements(model: LinearModel, channels: dict, sampling_rate_hz: float,
@@ -227,7 +235,7 @@ def combined_contact_response(model: LinearModel, channels: dict, sampling_rate_
                                        _sigma_a=Sp @ np.diag(sigma ** 2) @ Sp.T, **result)
     if noise_std is None:
         sigma = _whittle_noise([spec])
-    var = np.maximum(sigma ** 2, (1e-9 * np.sqrt(np.mean(y ** 2, axis=0))) ** 2 + 1e-300)
+    var = np.maximum(sigma ** 2, (NOISE_FLOOR * np.sqrt(np.mean(y ** 2, axis=0))) ** 2 + 1e-300)
     Sa = Sp @ np.diag(var) @ Sp.T
     E, Q, R, omega = spec["E"], spec["Q"], spec["R"], spec["omega"]
     ESE = np.einsum("wrn,nm,wqm->wrq", E, Sa, E.conj())
@@ -262,6 +270,101 @@ def channel_noise(passes, sampling_rate_hz, order: int = DEFAULT_ORDER,
     specs = [sp for sp in specs if sp is not None]
     n_ch = len([c for c in passes[0][0].sensors if c in passes[0][1]])
     return _whittle_noise(specs) if specs else np.zeros(n_ch)
+
+
+@dataclasses.dataclass
+class SuspensionFit:
+    """The result of :func:`fit_suspension`.
+
+    Attributes
+    ----------
+    stiffness_scale, damping_scale : float
+        The factors on the stated vehicle's own stiffness K and damping C (the tyres aside) that
+        the passes support, after the prior (1 = as stated).
+    fitted : ndarray (2,)
+        The passes' own least-squares estimate (damping, stiffness), before the prior.
+    std : ndarray (2,)
+        Its standard errors (white-residual formula: a lower bound).
+    rows : int
+        Force-free equation-of-motion rows used per sample (0: nothing to fit from).
+    """
+
+    stiffness_scale: float
+    damping_scale: float
+    fitted: np.ndarray
+    std: np.ndarray
+    rows: int
+
+    def apply(self, model: LinearModel) -> LinearModel:
+        """``model`` with its own C and K scaled by the fitted factors."""
+        return dataclasses.replace(model, C=model.C * self.damping_scale,
+                                   K=model.K * self.stiffness_scale)
+
+
+def fit_suspension(passes, sampling_rate_hz, order: int = DEFAULT_ORDER,
+                   band_hz=(2.0, 30.0), prior_rel_std: float = 0.1) -> SuspensionFit:
+    """The vehicle's own stiffness and damping, as factors on the stated ones, from the
+    force-free rows of its equation of motion (a body's heave and pitch: no contact force enters
+    them), over one or more passes with the same vehicle (``passes``: (LinearModel, channels)
+    pairs, each pass's model with its added mass; ``sampling_rate_hz`` one rate or one per pass).
+
+    On those rows M u'' + C u' + K u = 0 holds for every pass whatever the road and the bridge
+    do, and it is linear in the factors: theta_c C u' + theta_k K u = -M u''. With u', u the
+    integrals of the measured accelerations from rest (their unknown initial state a constant
+    and a ramp), the three terms are detrended and band-passed alike to ``band_hz`` (a linear
+    filter commutes with the equation), the record's first and last second left out, and the
+    two factors solved by least squares over every row and pass, then combined with the prior
+    N(1, ``prior_rel_std``^2) (the stated values). The mass matrix is taken as stated: it sets
+    the scale (only C / M and K / M are identifiable from the rows, as for the sprung mass).
+    Without a force-free row (the paper's sprung mass: its one row carries the contact force)
+    the factors stay 1 and ``rows`` is 0.
+    """
+    rates = np.broadcast_to(np.asarray(sampling_rate_hz, dtype=float), (len(passes),))
+    ys, Xs = [], []
+    for (model, channels), fs in zip(passes, rates):
+        free = _force_free_rows(model)
+        names = [c for c in model.sensors if c in channels]
+        y = np.column_stack([np.asarray(channels[c], dtype=float) for c in names])
+        n = y.shape[0]
+        edge = int(round(fs))
+        if not free or n < 4 * edge + 64:
+            continue
+        dt = 1.0 / fs
+        udd = y @ np.linalg.pinv(model.sensor_matrix(names)).T
+        ud = np.column_stack([integrate(udd[:, i], dt, order=order) for i in range(model.n_dof)])
+        u = np.column_stack([integrate(ud[:, i], dt, order=order) for i in range(model.n_dof)])
+        t = np.arange(n) * dt
+        basis = np.column_stack([np.ones(n), t])
+        ud = ud - ud.mean(axis=0)
+        u = u - basis @ np.linalg.lstsq(basis, u, rcond=None)[0]
+        hi = min(float(band_hz[1]), 0.4 * fs)
+        sos = butter_bandpass_sos(4, float(band_hz[0]) / (0.5 * fs), hi / (0.5 * fs))
+        pad = min(n - 1, int(3 * fs / float(band_hz[0])))
+        terms = [sosfiltfilt(sos, z[:, free] - z[:, free].mean(axis=0), axis=0, padtype="odd",
+                             padlen=pad)[edge:n - edge]
+                 for z in (udd @ model.M.T, ud @ model.C.T, u @ model.K.T)]
+        ys.append(-terms[0].ravel())
+        Xs.append(np.column_stack([terms[1].ravel(), terms[2].ravel()]))
+    if not ys:
+        return SuspensionFit(1.0, 1.0, np.ones(2), np.full(2, np.inf), 0)
+    y, X = np.concatenate(ys), np.concatenate(Xs)
+    scale = np.sqrt(np.sum(X ** 2, axis=0))
+    use = scale > 1e-12 * max(float(scale.max()), 1e-300)
+    fitted, std = np.ones(2), np.full(2, np.inf)
+    if np.any(use):
+        Xu = X[:, use] / scale[use]
+        coef, *_ = np.linalg.lstsq(Xu, y, rcond=None)
+        resid = y - Xu @ coef
+        dof = max(y.size - int(np.sum(use)), 1)
+        cov = float(resid @ resid) / dof * np.linalg.pinv(Xu.T @ Xu)
+        fitted[use] = coef / scale[use]
+        std[use] = np.sqrt(np.diag(cov)) / scale[use]
+    # the stated values as a prior: precision-weighted, so a factor the data hardly see stays 1
+    wp = 1.0 / float(prior_rel_std) ** 2 if prior_rel_std > 0 else np.inf
+    wd = np.where(np.isfinite(std) & (std > 0), 1.0 / np.maximum(std, 1e-300) ** 2, 0.0)
+    post = np.ones(2) if not np.isfinite(wp) else (wd * fitted + wp) / (wd + wp)
+    return SuspensionFit(stiffness_scale=float(post[1]), damping_scale=float(post[0]),
+                         fitted=fitted, std=std, rows=len(_force_free_rows(passes[0][0])))
 
 
 def _residual_spectrum(model, channels, sampling_rate_hz, order, min_frequency_hz):
@@ -301,7 +404,7 @@ def _whittle_noise(specs, iterations: int = 200) -> np.ndarray:
     nw, nr, nch = G.shape
     B = np.real(np.einsum("wrc,wrc->wc", G.conj(), G))                       # |g_c|^2
     var = np.full(nch, float(np.sum(np.abs(R) ** 2)) / max(float(np.sum(B)), 1e-300))
-    floor = (1e-9 * np.max([sp["scale"] for sp in specs], axis=0)) ** 2 + 1e-300
+    floor = (NOISE_FLOOR * np.max([sp["scale"] for sp in specs], axis=0)) ** 2 + 1e-300
     eye = np.eye(nr)
     for _ in range(iterations):
         S = np.einsum("wrc,c,wqc->wrq", G, var, G.conj())

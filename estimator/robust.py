@@ -1113,7 +1113,7 @@ class RobustEstimator:
     def _estimate_vehicle(self, passes, masses_kg, speeds_m_s, sampling_rate_hz, start_positions_m,
                           positions_m, vehicle):
         """:meth:`estimate` with a linear vehicle (see its ``vehicle``)."""
-        from .contact_point import channel_noise, combined_contact_response
+        from .contact_point import channel_noise, combined_contact_response, fit_suspension
         from .vehicle_model import LinearModel
 
         base = LinearModel.from_vehicle(vehicle)
@@ -1139,6 +1139,16 @@ class RobustEstimator:
                              f"{[sorted(c) for c in checked]}")
         models = [LinearModel.from_vehicle(base, added_mass_kg=float(masses[j]) - total)
                   for j in range(n)]
+        suspension = None
+        if self.vehicle_model == "fit":
+            # the vehicle's own springs and dampers from its force-free rows (body heave and
+            # pitch), every pass together: a suspension stated 10 % off otherwise reads as a
+            # contact profile 10 % off (golden car, 1 % noise: band err2 11 % -> see design.md)
+            suspension = fit_suspension(list(zip(models, checked)), fs, self.integration_order,
+                                        prior_rel_std=self.vehicle_rel_std)
+            if suspension.rows:
+                base = suspension.apply(base)
+                models = [suspension.apply(m) for m in models]
         # the same sensors in every pass: their noise from all passes' residuals together
         noise = channel_noise(list(zip(models, checked)), fs, self.integration_order)
         for j, chans in enumerate(checked):
@@ -1186,6 +1196,12 @@ class RobustEstimator:
             entries=[[j, k] for j in range(n) for k in range(nc)],
             channel_noise_std=[dict(zip(r.channels, r.noise_std.tolist())) for r in responses],
             channel_noise_estimated=True)
+        if suspension is not None and suspension.rows:
+            result.vehicle.update(
+                suspension_stiffness_scale=suspension.stiffness_scale,
+                suspension_damping_scale=suspension.damping_scale,
+                suspension_fitted=suspension.fitted.tolist(),
+                suspension_std=suspension.std.tolist())
         return result
 
     # ------------------------------------------------------------------ internals

@@ -160,3 +160,24 @@ def test_traffic_in_passes_is_validated():
         conditions.apply(sc, {"traffic_in_passes": [1]})
     two = conditions.apply(sc, {"traffic_mass_ratio": 1.0, "traffic_in_passes": [2]})
     assert not two.passes[0].traffic and len(two.passes[1].traffic) == 1
+
+
+@pytest.mark.parametrize("vehicle", ["golden-car", "vbi2d-two-axle"])
+def test_suspension_stated_ten_percent_off_is_fitted_from_the_force_free_rows(vehicle):
+    # the passes are made with the suspension's k and c 10 % above what the estimator is told
+    # (the tyres as stated): the body rows M u'' + C u' + K u = 0 give the factors back (1.1,
+    # the value the passes were built with), and the estimate is as good as with the true
+    # vehicle, where the stated one used as given costs about 11 % (measured 10.9 % and 11.0 %)
+    from scenarios.mismatch import perturbed_vehicle
+    from scenarios.runs import evaluate
+
+    stated = _case(vehicle)
+    true = dataclasses.replace(stated, vehicle=perturbed_vehicle(stated.vehicle, 0.1, 0.1))
+    eng = engines.get("reference")
+    records = [eng.simulate(true, i) for i in range(2)]
+    est, _, m = evaluate(stated, records, "robust")
+    assert est.vehicle["suspension_stiffness_scale"] == pytest.approx(1.1, rel=2e-3)
+    assert est.vehicle["suspension_damping_scale"] == pytest.approx(1.1, rel=2e-3)
+    assert m["err2_band"] < 0.01                                   # measured 0.07 % and 0.55 %
+    _, _, fixed = evaluate(stated, records, "robust", vehicle_model="fixed")
+    assert fixed["err2_band"] > 0.05
