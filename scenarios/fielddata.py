@@ -298,8 +298,9 @@ BRIDGE_KNOWN_KEYS = {"frequency_hz": "bridge_frequency_hz", "damping_ratio": "br
 
 
 def check_bridge_known(where: str, key: str, value) -> float:
-    """A known bridge property, checked: ``frequency_hz`` and ``mass_kg`` finite and > 0,
-    ``damping_ratio`` in (0, 1). ``where`` names the file and table or the option."""
+    """A known bridge property, checked against its range in :data:`scenarios.validate.LIMITS`
+    (``frequency_hz`` in [0.01, 1000] Hz, ``damping_ratio`` in [1e-4, 0.5], ``mass_kg`` in
+    [1, 1e10] kg). ``where`` names the file and table or the option."""
     return _number(where, key, value, quantity=f"bridge_{key}")
 
 

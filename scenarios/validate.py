@@ -116,7 +116,10 @@ LIMITS = {
     # field data: the vehicle file's bridge and what is known of it
     "start_m": Range(-1e7, 1e7, unit="m"),
     "bridge_frequency_hz": Range(0.01, 1e3, unit="Hz"),
-    "bridge_damping_ratio": Range(0.0, 1.0, lo_open=True, hi_open=True),
+    # a known damping ratio: measured bridges lie at 0.3-5 % (up to ~10 % with added dampers);
+    # below 1e-4 the bridge's filter poles round to the unit circle ("unstable or marginal
+    # pole" at 1e-300 before, issue 13)
+    "bridge_damping_ratio": Range(1e-4, 0.5),
     "bridge_mass_kg": Range(1.0, 1e10, unit="kg"),
     # the vehicle file's [timing]: delays of a fraction of a sample, their uncertainty
     "delay_s": Range(-1.0, 1.0, lo_open=True, hi_open=True, unit="s"),

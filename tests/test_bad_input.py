@@ -60,6 +60,11 @@ def _estimate(d, *extra):
 @pytest.mark.parametrize("extra, pieces", [
     (("--bridge-mass", "1e-300"), ("--bridge-mass: mass_kg must be a finite number in [1, 1e+10] kg",)),
     (("--bridge-frequency", "1e-300"), ("--bridge-frequency: frequency_hz", "[0.01, 1000] Hz")),
+    # a damping ratio of 1e-300 rounded the bridge's filter pole to 1 ("unstable or marginal
+    # pole", naming neither the option nor the range)
+    (("--bridge-damping", "1e-300"), ("--bridge-damping: damping_ratio must be a finite number in "
+                                      "[0.0001, 0.5]; got 1e-300",)),
+    (("--bridge-damping", "0.9"), ("--bridge-damping: damping_ratio", "[0.0001, 0.5]")),
 ])
 def test_extreme_options_are_refused(sim, tmp_path, capsys, extra, pieces):
     d = _copy_job(sim, tmp_path)
@@ -88,6 +93,8 @@ def test_extreme_masses_are_refused(sim, capsys, masses, option, piece):
     (VEHICLE.format(m=1000.0, k=5e4, c=1e-300, L=25.0), ("the vehicle damping ratio", "must be in [0.0001, 100]")),
     (VEHICLE.format(m=1000.0, k=5e4, c=5e3, L=1e-300), ("[bridge] span_m must be a finite number in [1, 10000] m",)),
     (VEHICLE.format(m=1e-300, k=5e4, c=5e3, L=25.0), ("[vehicle] mass_kg", "got 1e-300")),
+    (VEHICLE.format(m=1000.0, k=5e4, c=5e3, L=25.0) + "damping_ratio = 1e-300\n",
+     ("vehicle.toml: [bridge]: damping_ratio must be a finite number in [0.0001, 0.5]",)),
     ("[vehicle]\nmass_kg = 1000.0 # \xe9\n".encode("latin-1"), ("vehicle.toml: line 3: not UTF-8 text (byte 0xe9)",)),
 ])
 def test_bad_vehicle_files_name_the_key_and_the_range(sim, tmp_path, capsys, vehicle, pieces):

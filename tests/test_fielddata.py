@@ -642,7 +642,7 @@ def test_known_bridge_properties_improve_a_noisy_estimate(noisy, tmp_path):
 
 
 def test_bad_known_bridge_properties(files, capsys):
-    for args, pieces in ((("--bridge-damping", "1.5"), ("--bridge-damping", "damping_ratio", "(0, 1)")),
+    for args, pieces in ((("--bridge-damping", "1.5"), ("--bridge-damping", "damping_ratio", "in [0.0001, 0.5]")),
                          (("--bridge-frequency", "-2"), ("--bridge-frequency", "frequency_hz", "in [0.01, 1000] Hz")),
                          (("--bridge-mass", "nan"), ("--bridge-mass", "finite"))):
         _fails(files, capsys, *pieces, args=args)

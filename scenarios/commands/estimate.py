@@ -98,7 +98,7 @@ def add_arguments(p):
                    help="the bridge's known first frequency f1 [Hz] (robust estimator; overrides "
                         "the vehicle file's [bridge] frequency_hz)")
     p.add_argument("--bridge-damping", type=float, metavar="RATIO",
-                   help="its known damping ratio, in (0, 1) ([bridge] damping_ratio)")
+                   help="its known damping ratio, in [1e-4, 0.5] ([bridge] damping_ratio)")
     p.add_argument("--bridge-mass", type=float, metavar="KG",
                    help="its known total mass [kg] ([bridge] mass_kg), combined with the data "
                         "with a 20 %% standard uncertainty")
