@@ -59,7 +59,27 @@ def from_dict(data: dict) -> Scenario:
     if "name" in data and not isinstance(data["name"], str):
         raise ValueError(f"name must be a string; got {data['name']!r:.60}")
     kwargs.update(data)
-    return Scenario(**kwargs)
+    scenario = Scenario(**kwargs)
+    _check_vehicle_dynamics(scenario)
+    return scenario
+
+
+def _check_vehicle_dynamics(scenario: Scenario) -> None:
+    """The instrumented vehicle's suspension frequency and damping ratio (its sprung-mass
+    reading, with each pass's added mass) in the range ``vbi estimate`` accepts for a vehicle
+    file (:func:`scenarios.validate.vehicle_dynamics`): each field may be in its range and the
+    vehicle still degenerate (k_v = 1e-9 N/m: 1.6e-7 Hz), which a scenario file would simulate
+    and write a job for that the estimate then refuses. Checked for files (and sweeps) only: a
+    Scenario built in code may hold a limit case (a suspension so soft the wheel passes the
+    weight alone)."""
+    from . import validate
+    reading = getattr(scenario.vehicle, "sprung_mass_equivalent", None)
+    if reading is None:                  # a general linear vehicle: no sprung-mass reading
+        return
+    body, k, c = reading()
+    for i, p in enumerate(scenario.passes, 1):
+        validate.vehicle_dynamics(f"[vehicle] ({scenario.vehicle.model}) in pass {i} (body "
+                                  f"{body + p.added_mass_kg:g} kg)", body + p.added_mass_kg, k, c)
 
 
 def read_toml(path, what: str, *, allow_empty: bool = False) -> dict:

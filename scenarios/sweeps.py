@@ -113,7 +113,15 @@ def _plain_value(key, value):
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):
-        return int(value)
+        value = int(value)
+        if abs(value) > sys.float_info.max:   # a 400-digit TOML integer: beyond any float
+            from .validate import LIMITS, InvalidNumber, number, show
+            field = key.rpartition(".")[2].removeprefix("front_").removeprefix("rear_")
+            if field in LIMITS:                # refused with the quantity's range
+                number(value, f"parameter {key!r}", LIMITS[field])
+            raise InvalidNumber(f"parameter {key!r} must be a number within the range of a float "
+                                f"(|value| < 1.8e308); got {show(value)}")
+        return value
     if isinstance(value, (float, np.floating)):
         return float(value)
     if isinstance(value, str):

@@ -99,6 +99,16 @@ LIMITS = {
     # 1e-3: a suspension so soft the wheel passes the weight alone; 1e11: an unstable MuJoCo run
     "stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
     "damping_N_s_m": Range(0.0, 1e9, lo_open=True, unit="N s/m"),
+    # the other vehicle models' fields (scenarios.vehicles; front_/rear_ share a range): the
+    # same bounds; an axle down to 0.1 kg (the quarter car's limit of a massless wheel)
+    "body_mass_kg": Range(1.0, 1e7, unit="kg"),
+    "axle_mass_kg": Range(0.1, 1e7, unit="kg"),
+    "pitch_inertia_kg_m2": Range(0.1, 1e10, unit="kg m^2"),
+    "axle_to_cg_m": Range(0.0, 1e3, lo_open=True, unit="m"),
+    "suspension_stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
+    "tyre_stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
+    "suspension_damping_N_s_m": Range(0.0, 1e9, unit="N s/m"),
+    "tyre_damping_N_s_m": Range(0.0, 1e9, unit="N s/m"),
     "speed_m_s": Range(0.0, 150.0, lo_open=True, unit="m/s"),
     "added_mass_kg": Range(0.0, 1e7, unit="kg"),
     # the sensor

@@ -14,7 +14,6 @@ forward; the first contact (the front axle) is the vehicle's reference point, ``
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import ClassVar
 
 __all__ = ["SprungMass", "QuarterCar", "TwoAxle", "LinearVehicle", "VEHICLE_MODELS", "PRESETS",
@@ -23,15 +22,20 @@ __all__ = ["SprungMass", "QuarterCar", "TwoAxle", "LinearVehicle", "VEHICLE_MODE
 
 
 def _check(cls, **values) -> None:
-    """Each value a finite number, > 0 unless its name ends in ``_or_zero`` (then >= 0)."""
+    """Each value a finite number inside its range in :data:`scenarios.validate.LIMITS`, by its
+    field name less a ``front_``/``rear_`` prefix (``rear_tyre_stiffness_N_m``: the range of
+    ``tyre_stiffness_N_m``); a name without a range there must be > 0, or >= 0 if it ends in
+    ``_or_zero``. The same ranges as a vehicle file's (``vbi estimate``), so a scenario cannot
+    simulate a vehicle that overflows the engines (k_v = 1e300) or writes a job the estimate
+    refuses (m_v = 1e300); a 400-digit TOML integer is refused by its length, not an
+    OverflowError (issue 13)."""
+    from . import validate
     for name, value in values.items():
         allow_zero = name.endswith("_or_zero")
         field = name.removesuffix("_or_zero")
-        ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-              and (value >= 0 if allow_zero else value > 0))
-        if not ok:
-            raise ValueError(f"{cls}.{field} must be a finite number {'>= 0' if allow_zero else '> 0'}; "
-                             f"got {value!r}")
+        quantity = field.removeprefix("front_").removeprefix("rear_")
+        rng = validate.LIMITS.get(quantity, validate.Range(0.0, lo_open=not allow_zero))
+        validate.number(value, f"{cls}.{field}", rng)
 
 
 def _system(**kwargs):
@@ -222,12 +226,9 @@ class TwoAxle:
             key = f.name + ("_or_zero" if "damping" in f.name else "")
             checks[key] = getattr(self, f.name)
         _check("TwoAxle", **checks)
-        d = self.sensor_offset_m
-        if not (isinstance(d, (int, float)) and math.isfinite(d)
-                and -self.rear_axle_to_cg_m <= d <= self.front_axle_to_cg_m):
-            raise ValueError(f"TwoAxle.sensor_offset_m must be a finite number between "
-                             f"-{self.rear_axle_to_cg_m} and {self.front_axle_to_cg_m} m (on the "
-                             f"body, between the axles); got {d!r}")
+        from . import validate
+        validate.number(self.sensor_offset_m, "TwoAxle.sensor_offset_m (on the body, between the axles)",
+                        lo=-self.rear_axle_to_cg_m, hi=self.front_axle_to_cg_m, unit="m")
 
     @property
     def axle_spacing_m(self) -> float:

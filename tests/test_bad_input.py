@@ -128,6 +128,29 @@ def test_a_job_mass_of_400_digits_is_refused(sim, tmp_path, capsys):
     ("", ("sc.toml: the scenario file is empty",)),
     ("name = 3\n", ("name must be a string",)),
     ("bridge = 3\n", ("[bridge] must be a table",)),
+    # the scenario's vehicle: a 400-digit integer was an OverflowError traceback in
+    # scenarios/vehicles.py, k or c = 1e300 a non-finite engine state, m = 1e-300 accelerations
+    # of 3e303 m/s^2; now the vehicle file's ranges (and its frequency and damping checks)
+    (SCENARIO + f"[vehicle]\nmass_kg = {BIG}\n",
+     ("Vehicle.mass_kg must be a finite number in [1, 1e+07] kg", "401 digits")),
+    (SCENARIO + f"[vehicle]\nstiffness_N_m = {BIG}\n", ("Vehicle.stiffness_N_m", "(0, 1e+12] N/m")),
+    (SCENARIO + f"[vehicle]\ndamping_N_s_m = {BIG}\n", ("Vehicle.damping_N_s_m", "(0, 1e+09] N s/m")),
+    (SCENARIO + "[vehicle]\nstiffness_N_m = 1e300\n",
+     ("Vehicle.stiffness_N_m must be a finite number in (0, 1e+12] N/m; got 1e+300",)),
+    (SCENARIO + "[vehicle]\ndamping_N_s_m = 1e300\n",
+     ("Vehicle.damping_N_s_m must be a finite number in (0, 1e+09] N s/m; got 1e+300",)),
+    (SCENARIO + "[vehicle]\nmass_kg = 1e-300\n", ("Vehicle.mass_kg", "[1, 1e+07] kg; got 1e-300")),
+    (SCENARIO + "[vehicle]\nmass_kg = 1e300\n", ("Vehicle.mass_kg", "[1, 1e+07] kg; got 1e+300")),
+    (SCENARIO + "[vehicle]\nstiffness_N_m = 1e-9\n",
+     ("[vehicle] (sprung_mass) in pass 1", "the vehicle frequency", "must be in [0.01, 200] Hz")),
+    (SCENARIO + "[vehicle]\ndamping_N_s_m = 1e9\n",
+     ("[vehicle] (sprung_mass) in pass 1", "the vehicle damping ratio", "must be in [0.0001, 100]")),
+    (SCENARIO + f'[vehicle]\nmodel = "quarter_car"\naxle_mass_kg = {BIG}\n',
+     ("QuarterCar.axle_mass_kg must be a finite number in [0.1, 1e+07] kg", "401 digits")),
+    (SCENARIO + '[vehicle]\npreset = "vbi2d-two-axle"\nrear_tyre_stiffness_N_m = 1e300\n',
+     ("TwoAxle.rear_tyre_stiffness_N_m must be a finite number in (0, 1e+12] N/m",)),
+    (SCENARIO + '[vehicle]\nmodel = "two_axle"\nsensor_offset_m = 1e300\n',
+     ("TwoAxle.sensor_offset_m", "in [-2, 2] m")),
 ])
 def test_bad_scenario_files_are_refused_by_name(tmp_path, capsys, text, pieces):
     path = tmp_path / "sc.toml"
@@ -235,6 +258,12 @@ def test_time_in_ms_without_a_unit_gets_the_likely_cause(sim, tmp_path, capsys):
      ("seed_keys must be a list of parameter names", "got 'replicate'")),
     (SWEEP + "[axes]\nreplicate = { range = [0, 100000000] }\n",
      ("100,000,000 runs (replicate 100000000) exceed the limit of 200,000 runs",)),
+    # a 400-digit value of a parameter: each run failed with a bare "OverflowError: int too
+    # large to convert to float" (no key named); refused before any run, with the key's range
+    (SWEEP + f'[axes]\n"vehicle.mass_kg" = [{BIG}]\n',
+     ("parameter 'vehicle.mass_kg' must be a finite number in [1, 1e+07] kg", "401 digits")),
+    (SWEEP + f'[axes]\nreplicate = [0, {BIG}]\n',
+     ("parameter 'replicate' must be a number within the range of a float", "401 digits")),
     (SWEEP + "[axes]\nreplicate = { range = [0, 3000] }\nvariant = { range = [0, 3000] }\n",
      ("9,000,000 runs (replicate 3000 x variant 3000) exceed the limit",)),
     (SWEEP + f"[axes]\nreplicate = {{ range = [0, {BIG}] }}\n", ("runs (replicate", "exceed the limit")),
@@ -316,6 +345,29 @@ def test_scenario_files_keep_loading(tmp_path):
     sc = scenarios.paper("E", seed=3)
     back = scenarios.load(scenarios.save(sc, tmp_path / "p.toml"))
     assert back.to_dict() == sc.to_dict()
+
+
+def test_every_vehicle_preset_and_example_stays_a_valid_scenario_file(tmp_path):
+    """The vehicles' ranges refuse no vehicle the suite ships: each preset in a scenario file
+    loads back equal, and the example sweep and every study's sweep build."""
+    import dataclasses
+
+    from scenarios import studies, sweeps
+    from scenarios.vehicles import PRESETS, preset
+    for name in PRESETS:
+        sc = dataclasses.replace(scenarios.paper("C", seed=1), vehicle=preset(name))
+        back = scenarios.load(scenarios.save(sc, tmp_path / f"{name}.toml"))
+        assert back.to_dict() == sc.to_dict()
+    import tomllib
+
+    from scenarios.benchmark import benchmark_sweep
+    assert len(sweeps.Sweep.from_spec(tomllib.loads(sweeps.EXAMPLE_TOML))) == 1000
+    built = [benchmark_sweep()] + [study.build() for study in studies.STUDIES.values() if study.build]
+    for sweep in built:
+        if sweep.task:                       # the benchmark's cases: its stated scenarios
+            continue
+        for task in sweep.tasks():           # every run's scenario, as a worker builds it
+            sweeps.build_scenario(task["base"], task["params"], task["seed"])
 
 
 @pytest.mark.parametrize("offset, before, value, piece", [

@@ -80,7 +80,7 @@ def test_static_loads_follow_the_lever_rule():
 
 
 def test_bad_vehicles_are_refused_with_the_field_named():
-    with pytest.raises(ValueError, match="QuarterCar.axle_mass_kg must be a finite number > 0"):
+    with pytest.raises(ValueError, match=r"QuarterCar.axle_mass_kg must be a finite number in \[0.1, 1e\+07\] kg; got 0.0"):
         QuarterCar(axle_mass_kg=0.0)
     with pytest.raises(ValueError, match="sensor_offset_m"):
         TwoAxle(sensor_offset_m=5.0)
