@@ -131,6 +131,13 @@ LIMITS = {
     # pole" at 1e-300 before, issue 13)
     "bridge_damping_ratio": Range(1e-4, 0.5),
     "bridge_mass_kg": Range(1.0, 1e10, unit="kg"),
+    # the paper estimator's initial state (--initial-*): the body's displacement from the static
+    # equilibrium, its velocity and the road under the wheel at the first sample; far beyond a
+    # real record's (mm, cm/s) and inside where the quadrature stays finite (1e300 overflowed
+    # into class H and a profile of 2e291 m before, issue 13)
+    "initial_displacement_m": Range(-1.0, 1.0, unit="m"),
+    "initial_velocity_m_s": Range(-10.0, 10.0, unit="m/s"),
+    "initial_roughness_m": Range(-1.0, 1.0, unit="m"),
     # the vehicle file's [timing]: delays of a fraction of a sample, their uncertainty
     "delay_s": Range(-1.0, 1.0, lo_open=True, hi_open=True, unit="s"),
     "timing_std_s": Range(0.0, 1.0, hi_open=True, unit="s"),

@@ -65,6 +65,14 @@ def _estimate(d, *extra):
     (("--bridge-damping", "1e-300"), ("--bridge-damping: damping_ratio must be a finite number in "
                                       "[0.0001, 0.5]; got 1e-300",)),
     (("--bridge-damping", "0.9"), ("--bridge-damping: damping_ratio", "[0.0001, 0.5]")),
+    # the paper estimator's initial state: 1e300 overflowed into Gd = inf, class H and a profile
+    # of 2e291 m, exit 0 (the displacement and the velocity into an unnamed "finite heights")
+    (("--estimator", "paper", "--initial-roughness", "1e300"),
+     ("--initial-roughness must be a finite number in [-1, 1] m; got 1e+300",)),
+    (("--estimator", "paper", "--initial-displacement", "0", "1e300"),
+     ("--initial-displacement: each value must be a finite number in [-1, 1] m; got 1e+300",)),
+    (("--estimator", "paper", "--initial-velocity", "1e300", "0"),
+     ("--initial-velocity: each value must be a finite number in [-10, 10] m/s",)),
 ])
 def test_extreme_options_are_refused(sim, tmp_path, capsys, extra, pieces):
     d = _copy_job(sim, tmp_path)

@@ -123,11 +123,12 @@ def add_arguments(p):
                         "pulled toward the stated values; fixed: used as stated")
     g = p.add_argument_group("paper estimator: the initial state and the quadrature")
     g.add_argument("--initial-displacement", type=float, nargs=2, metavar=("U1", "U2"),
-                   help="u_v of each pass at its first sample [m] (default 0 0: static equilibrium)")
+                   help="u_v of each pass at its first sample [m], in [-1, 1] (default 0 0: static "
+                        "equilibrium)")
     g.add_argument("--initial-velocity", type=float, nargs=2, metavar=("V1", "V2"),
-                   help="du_v/dt of each pass at its first sample [m/s] (default 0 0: at rest)")
+                   help="du_v/dt of each pass at its first sample [m/s], in [-10, 10] (default 0 0: at rest)")
     g.add_argument("--initial-roughness", type=float, metavar="M",
-                   help="R at the first sample [m] (default (lambda u1 - u2) / (lambda - 1))")
+                   help="R at the first sample [m], in [-1, 1] (default (lambda u1 - u2) / (lambda - 1))")
     g.add_argument("--integration-order", default="auto", metavar="N",
                    help="quadrature stencil, 2 (trapezoidal) to 12, or auto (default: the "
                         "trapezoidal rule unless the sixth order makes the passes 1.5 times more "
@@ -902,6 +903,7 @@ def coverage_check(job, result, n_cases: int, seed: int = 0) -> dict:
 
 def _options(args) -> dict:
     """The estimators' options from the command line, checked (each error names its option)."""
+    from scenarios import validate
     out = {}
     for name, key in (("acc_delay", "acc_delay_s"), ("damper_delay", "damper_delay_s")):
         value = getattr(args, name)
@@ -919,13 +921,11 @@ def _options(args) -> dict:
                       ("initial_velocity", "initial_velocity_m_s")):
         value = getattr(args, name)
         if value is not None:
-            if not all(math.isfinite(v) for v in value):
-                raise ValueError(f"--{name.replace('_', '-')} must be two finite numbers; got {value}")
-            out[key] = tuple(value)
+            where = f"--{name.replace('_', '-')}: each value"
+            out[key] = tuple(validate.quantity(v, where, key) for v in value)
     if args.initial_roughness is not None:
-        if not math.isfinite(args.initial_roughness):
-            raise ValueError(f"--initial-roughness must be finite [m]; got {args.initial_roughness!r}")
-        out["initial_roughness_m"] = args.initial_roughness
+        out["initial_roughness_m"] = validate.quantity(args.initial_roughness, "--initial-roughness",
+                                                       "initial_roughness_m")
     order = args.integration_order
     if order != "auto":
         try:
