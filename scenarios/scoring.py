@@ -51,11 +51,14 @@ def load_estimate(folder) -> dict:
     """profile.csv and summary.json of a ``vbi estimate`` folder: x, roughness, lower, upper,
     roughness_full (the estimate when the file predates that column), the band, the span, the
     estimator's window and confidence."""
+    from .outputs import note_input
+
     folder = Path(folder)
     csv, js = folder / "profile.csv", folder / "summary.json"
     for f in (csv, js):
         if not f.is_file():
             raise FileNotFoundError(f"{folder}: no {f.name} (give a folder written by vbi estimate)")
+        note_input(f)                  # never an output of this command (scenarios.outputs)
     header = csv.read_text().splitlines()[0].split(",")
     try:
         data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
@@ -110,9 +113,12 @@ def reference_profile(path, x, reference_start_m: float = 0.0):
     """The reference R at positions ``x`` [m] from the left support: a scenario TOML (its exact
     roughness), a profile CSV or an ERD file (linear interpolation; it must cover ``x``).
     Returns (R at x, a description, a function R(x') for other positions or None)."""
+    from .outputs import note_input
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such reference file")
+    note_input(path)                   # any format (a .toml is noted by its reader too)
     suffix = path.suffix.lower()
     if suffix == ".toml":
         import scenarios

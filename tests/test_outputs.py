@@ -130,3 +130,38 @@ def test_library_writes_outside_the_command_line_are_unchanged(tmp_path):
     atomic_write(target, "{}")                  # no guard: the library caller decides
     assert target.read_text() == "{}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json"]
+
+
+def test_score_never_writes_over_its_inputs(job, capsys):
+    """`vbi score E REF --json E/profile.csv` replaced the estimate's profile with the score (it
+    was vbi's own file, so no --force was needed), and `--json REF.csv --force` the reference:
+    the files score reads are its inputs, in every format."""
+    j = job / "J"
+    est = job / "scored"
+    assert main(["estimate", "--job", str(j / "job.toml"), "--out", str(est), "--estimator",
+                 "paper", "--no-figure", "--no-rerun"]) == 0
+    ref = job / "ref.csv"
+    ref.write_bytes((j / "truth.csv").read_bytes())
+    capsys.readouterr()
+    for reference, target, extra in ((job / "sc.toml", est / "profile.csv", []),
+                                     (job / "sc.toml", est / "summary.json", []),
+                                     (ref, ref, ["--force"]), (ref, est / "profile.csv", ["--force"])):
+        before = target.read_bytes()
+        assert main(["score", str(est), str(reference), "--json", str(target), *extra]) == 2
+        err = capsys.readouterr().err
+        assert f"{target}: is an input of this command; vbi score never writes over its inputs" in err
+        assert target.read_bytes() == before
+    assert main(["score", str(est), str(ref), "--json", str(job / "score.json")]) == 0
+    assert json.loads((job / "score.json").read_text())["span"]["err2"] < 0.05
+
+
+def test_json_naming_the_sweep_file_is_refused_before_any_run(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    text = ('[base]\npreset = "paper"\napproach_length_m = 2.0\ndeparture_length_m = 1.0\n'
+            '[axes]\nreplicate = [0, 1]\n')
+    spec.write_text(text)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet",
+                 "--json", str(spec), "--force"]) == 2
+    assert f"{spec}: is an input of this command" in capsys.readouterr().err
+    assert spec.read_text() == text
+    assert not (tmp_path / "o").exists()                 # refused before the runs, not after

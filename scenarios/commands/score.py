@@ -49,7 +49,12 @@ def run(args) -> int:
 
     if not math.isfinite(args.reference_start):
         raise ValueError(f"--reference-start must be finite [m]; got {args.reference_start!r}")
-    est = scoring.load_estimate(args.estimate)
+    from scenarios.outputs import check_output, note_input
+
+    est = scoring.load_estimate(args.estimate)        # notes its files as inputs
+    note_input(args.reference)
+    if args.json:                     # again, now that the inputs are known, before the work
+        check_output(args.json, "--json")
     result = scoring.score(est, args.reference, args.reference_start)
     s = result["span"]
     pct = lambda v: "-" if v is None or v != v else f"{100 * v:.3f} %"        # noqa: E731

@@ -122,6 +122,9 @@ def run(args) -> int:
     if not args.file:
         raise ValueError("give a sweep file (vbi sweep FILE.toml); `vbi sweep --example` prints one")
     sweep = sweeps.load_spec(args.file, run_limit=args.run_limit)
+    if args.json:                     # again, now that the sweep file (and its base_file) are
+        from scenarios.outputs import check_output   # known inputs: before the runs, not after
+        check_output(args.json, "--json")
     if args.seed is not None:
         sweep = dataclasses.replace(sweep, seed=args.seed)
     out = Path(args.out or f"results/sweep-{sweep.name}")
