@@ -692,9 +692,10 @@ class ResultStore:
         The header; an existing file with another header is refused.
     """
 
-    def __init__(self, path, columns):
+    def __init__(self, path, columns, scored: bool = True):
         self.path = Path(path)
         self.columns = list(columns)
+        self.scored = scored              # ok rows carry err1 (execute_task; not the benchmark's)
         self._fh = None
         self._writer = None
         self._last_sync = 0.0
@@ -718,15 +719,18 @@ class ResultStore:
                              f"output folder or pass --fresh")
         rows, seen, dirty = [], set(), torn
         numeric = [(j, c) for j, c in enumerate(header) if c in METRICS + TIMING[:-1]]
+        status = header.index("status") if "status" in header else None
         for cells in reader:
             if len(cells) != len(header) or not cells[0] or cells[0] in seen:
                 dirty = True
                 continue
             bad = _corrupt_cell(cells, numeric)
+            if bad is None and status is not None and cells[status] == "ok":
+                bad = _damaged_ok_row(cells, numeric, self.scored)
             if bad is not None:                 # a finished row whose numbers do not read back
                 dirty = True
                 print(f"{self.path}: line {reader.line_num}: run {cells[0]}: {bad[0]} {bad[1]!r} "
-                      f"is not a number; the row is dropped and the run will be done again",
+                      f"{bad[2]}; the row is dropped and the run will be done again",
                       file=sys.stderr)
                 continue
             seen.add(cells[0])
@@ -779,8 +783,8 @@ class ResultStore:
 
 
 def _corrupt_cell(cells, numeric):
-    """(column, text) of the first numeric cell of a row that does not read as a float (empty
-    and "nan" are what failed runs hold), else None."""
+    """(column, text, why) of the first numeric cell of a row that does not read as a float
+    (empty and "nan" are what failed runs hold), else None."""
     for j, col in numeric:
         text = cells[j]
         if text == "":
@@ -788,7 +792,42 @@ def _corrupt_cell(cells, numeric):
         try:
             float(text)
         except ValueError:
-            return col, text
+            return col, text, "is not a number"
+    return None
+
+
+#: The error metrics of a run's row: all four numbers, err2 and err2_band NaN alone (a smooth
+#: bridge: no relative error), or all four NaN (the benchmark's rows: its scores are in their
+#: own columns).
+_ERRORS = ("err1", "err2", "err1_band", "err2_band")
+
+
+def _damaged_ok_row(cells, numeric, scored: bool):
+    """(column, text, why) of a row marked ok whose numbers no run writes: a non-finite value
+    (inf, 1e400), a negative error, fraction, count or time, a lift-off fraction above 1, or
+    an error metric missing where its pair has a value (err2 blanked while err2_band holds
+    one); ``scored``: the run function writes err1 and err1_band (``execute_task``). Such a
+    row would be taken for a finished run and enter the summary (err2 = -1: a mean of -4 %)."""
+    values = {}
+    for j, col in numeric:
+        text = cells[j]
+        v = float(text) if text != "" else math.nan
+        values[col] = (v, text)
+        if math.isinf(v):
+            return col, text, "is not finite"
+        if v < 0:
+            return col, text, "is negative (an error, a fraction, a count or a time is >= 0)"
+        if col.startswith("lift_off_fraction") and v > 1:
+            return col, text, "is above 1 (a fraction of the samples)"
+    have = {c for c in _ERRORS if c in values and math.isfinite(values[c][0])}
+    allowed = [set(_ERRORS), {"err1", "err1_band"}] + ([] if scored else [set()])
+    if all(c in values for c in _ERRORS) and have not in allowed:
+        missing = next(c for c in ("err1", "err1_band", "err2", "err2_band") if c not in have
+                       and (c in ("err1", "err1_band") or have & {"err2", "err2_band"}))
+        pair = {"err1": "err1_band", "err1_band": "err1", "err2": "err2_band", "err2_band": "err2"}
+        why = (f"is missing in a finished run (its {pair[missing]} has a value)"
+               if pair[missing] in have else "is missing in a finished run")
+        return missing, values[missing][1], why
     return None
 
 
@@ -1389,7 +1428,7 @@ def _run_sweep_locked(sweep, out, executor, *, progress, retry_failed, fresh, ma
     if fresh or old != digest:
         write_json(meta_path, {"digest": digest, "columns": sweep.columns(), **sweep.to_spec()})
 
-    store = ResultStore(csv_path, sweep.columns())
+    store = ResultStore(csv_path, sweep.columns(), scored=not sweep.task)
     existing = store.load()
     if retry_failed:
         failed_ids = {r["run_id"] for r in existing if r["status"] != "ok"}

@@ -4,6 +4,7 @@ warning; nothing is written on an error."""
 
 import csv
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -331,6 +332,67 @@ def test_a_corrupted_number_in_a_finished_row_is_dropped_and_run_again(tmp_path,
     assert result.ran == 1 and len(result.rows) == 3
     again = {r["run_id"]: r for r in csv.DictReader(csv_path.open())}
     assert again[rows[2][0]]["err2"] == good          # the run done again gives the same number
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory):
+    """A finished 3-run sweep: (the sweep, its folder's runs.csv text)."""
+    from scenarios import sweeps
+    root = tmp_path_factory.mktemp("finished")
+    (root / "s.toml").write_text(SWEEP + "[axes]\nreplicate = [0, 1, 2]\n")
+    sweep = sweeps.load_spec(root / "s.toml")
+    result = sweeps.run_sweep(sweep, root / "out", sweeps.SerialExecutor(), progress=False)
+    assert result.failed == 0
+    return sweep, (root / "out" / "runs.csv").read_text()
+
+
+@pytest.mark.parametrize("column, value, why", [
+    ("err2", "", "is missing in a finished run (its err2_band has a value)"),
+    ("err2", "nan", "is missing in a finished run (its err2_band has a value)"),
+    ("err1", "", "is missing in a finished run (its err1_band has a value)"),
+    ("err2", "inf", "is not finite"),
+    ("err2", "1e400", "is not finite"),
+    ("err2", "-1", "is negative"),
+    ("lift_off_fraction_bridge", "1.5", "is above 1"),
+    ("wall_s", "-inf", "is not finite"),
+])
+def test_a_damaged_value_in_a_finished_row_is_dropped_and_run_again(finished_sweep, tmp_path, capsys,
+                                                                      column, value, why):
+    """An ok row whose err2 was blanked, nan, inf, 1e400 or -1 was kept as finished, and the
+    summary averaged it (err2 -1: a mean of -4.25 %, a minimum of -100 %) or left it out while
+    counting the run; now it is treated as damaged, as a non-number already was."""
+    from scenarios import sweeps
+    sweep, text = finished_sweep
+    out = tmp_path / "out"
+    out.mkdir()
+    rows = list(csv.reader(text.splitlines()))
+    col = rows[0].index(column)
+    good = {r[0]: r[rows[0].index("err2")] for r in rows[1:]}
+    rows[2][col] = value
+    with (out / "runs.csv").open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+    (out / "sweep.json").write_text(json.dumps({"digest": sweep.digest()}))
+    result = sweeps.run_sweep(sweep, out, sweeps.SerialExecutor(), progress=False)
+    err = capsys.readouterr().err
+    assert f"{out / 'runs.csv'}: line 3: run {rows[2][0]}: {column} {value!r} {why}" in err
+    assert result.ran == 1 and len(result.rows) == 3 and result.failed == 0
+    again = {r["run_id"]: r for r in csv.DictReader((out / "runs.csv").open())}
+    assert {k: r["err2"] for k, r in again.items()} == good   # the run done again: the same err2
+    summary = sweeps.group_summary(result.rows, [])[0]
+    assert summary["err2_min_pct"] > 0
+
+
+def test_a_smooth_bridge_s_finished_rows_are_kept(tmp_path, capsys):
+    """err2 is NaN on a smooth bridge (no relative error) in a finished row: not damage."""
+    from scenarios import sweeps
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\nseed = 5\n[base]\napproach_length_m = 2.0\ndeparture_length_m = 1.0\n'
+                    '[axes]\nreplicate = [0, 1]\n')       # a scenario table: smooth by default
+    sweep = sweeps.load_spec(path)
+    first = sweeps.run_sweep(sweep, tmp_path / "out", sweeps.SerialExecutor(), progress=False)
+    assert first.failed == 0 and all(math.isnan(r["err2"]) for r in first.rows)
+    again = sweeps.run_sweep(sweep, tmp_path / "out", sweeps.SerialExecutor(), progress=False)
+    assert again.ran == 0 and "dropped" not in capsys.readouterr().err
 
 
 def test_a_sweep_whose_executor_cannot_start_leaves_nothing(tmp_path):
