@@ -282,10 +282,18 @@ class TwoAxle:
                        primary_sensor="body", body_dof=0)
 
 
+#: The largest magnitude of a general linear vehicle's entries: the widest of the models'
+#: ranges (validate.LIMITS: inertia 1e10 kg m^2, stiffness 1e12 N/m, damping 1e9 N s/m).
+_LINEAR_LIMITS = {"mass": 1e10, "stiffness": 1e12, "damping": 1e9}
+
+
 def _matrix(name, value, n):
+    from . import validate
     try:
-        rows = tuple(tuple(float(v) for v in row) for row in value)
-    except (TypeError, ValueError):
+        rows = tuple(tuple(validate.number(v, f"LinearVehicle.{name}[{i}][{j}]",
+                                           lo=-_LINEAR_LIMITS[name], hi=_LINEAR_LIMITS[name])
+                           for j, v in enumerate(row)) for i, row in enumerate(value))
+    except TypeError:
         raise ValueError(f"LinearVehicle.{name} must be a list of {n} rows of {n} numbers") from None
     if len(rows) != n or any(len(r) != n for r in rows):
         raise ValueError(f"LinearVehicle.{name} must be {n} x {n} (one row and column per DOF); "
@@ -348,6 +356,11 @@ class LinearVehicle:
             if unknown:
                 raise ValueError(f"LinearVehicle.contacts[{i}]: unknown keys {sorted(unknown)}; "
                                  f"allowed: {sorted(allowed)}")
+            from . import validate
+            for key, quantity in (("stiffness_N_m", "tyre_stiffness_N_m"),
+                                  ("damping_N_s_m", "tyre_damping_N_s_m")):
+                if key in c:               # a tyre's ranges
+                    validate.number(c[key], f"LinearVehicle.contacts[{i}].{key}", validate.LIMITS[quantity])
             contacts.append(tuple(sorted(c.items())))
         object.__setattr__(self, "contacts", tuple(contacts))
         if self.sensors is not None:

@@ -160,6 +160,13 @@ def test_a_job_mass_of_400_digits_is_refused(sim, tmp_path, capsys):
      ("TwoAxle.rear_tyre_stiffness_N_m must be a finite number in (0, 1e+12] N/m",)),
     (SCENARIO + '[vehicle]\nmodel = "two_axle"\nsensor_offset_m = 1e300\n',
      ("TwoAxle.sensor_offset_m", "in [-2, 2] m")),
+    (SCENARIO + f'[vehicle]\nmodel = "linear"\ndof_names = ["body"]\nmass = [[{BIG}]]\n'
+     'stiffness = [[0.0]]\ndamping = [[0.0]]\n[[vehicle.contacts]]\nname = "wheel"\ndof = "body"\n'
+     'offset_m = 0.0\nstiffness_N_m = 5e4\n', ("LinearVehicle.mass[0][0] must be a finite number", "401 digits")),
+    (SCENARIO + '[vehicle]\nmodel = "linear"\ndof_names = ["body"]\nmass = [[1000.0]]\n'
+     'stiffness = [[0.0]]\ndamping = [[0.0]]\n[[vehicle.contacts]]\nname = "wheel"\ndof = "body"\n'
+     'offset_m = 0.0\nstiffness_N_m = 1e300\n',
+     ("LinearVehicle.contacts[0].stiffness_N_m must be a finite number in (0, 1e+12] N/m",)),
 ])
 def test_bad_scenario_files_are_refused_by_name(tmp_path, capsys, text, pieces):
     path = tmp_path / "sc.toml"
