@@ -99,6 +99,16 @@ LIMITS = {
     # 1e-3: a suspension so soft the wheel passes the weight alone; 1e11: an unstable MuJoCo run
     "stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
     "damping_N_s_m": Range(0.0, 1e9, lo_open=True, unit="N s/m"),
+    # the other vehicle models' fields (scenarios.vehicles; front_/rear_ share a range): the
+    # same bounds; an axle down to 0.1 kg (the quarter car's limit of a massless wheel)
+    "body_mass_kg": Range(1.0, 1e7, unit="kg"),
+    "axle_mass_kg": Range(0.1, 1e7, unit="kg"),
+    "pitch_inertia_kg_m2": Range(0.1, 1e10, unit="kg m^2"),
+    "axle_to_cg_m": Range(0.0, 1e3, lo_open=True, unit="m"),
+    "suspension_stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
+    "tyre_stiffness_N_m": Range(0.0, 1e12, lo_open=True, unit="N/m"),
+    "suspension_damping_N_s_m": Range(0.0, 1e9, unit="N s/m"),
+    "tyre_damping_N_s_m": Range(0.0, 1e9, unit="N s/m"),
     "speed_m_s": Range(0.0, 150.0, lo_open=True, unit="m/s"),
     "added_mass_kg": Range(0.0, 1e7, unit="kg"),
     # the sensor
@@ -116,8 +126,18 @@ LIMITS = {
     # field data: the vehicle file's bridge and what is known of it
     "start_m": Range(-1e7, 1e7, unit="m"),
     "bridge_frequency_hz": Range(0.01, 1e3, unit="Hz"),
-    "bridge_damping_ratio": Range(0.0, 1.0, lo_open=True, hi_open=True),
+    # a known damping ratio: measured bridges lie at 0.3-5 % (up to ~10 % with added dampers);
+    # below 1e-4 the bridge's filter poles round to the unit circle ("unstable or marginal
+    # pole" at 1e-300 before, issue 13)
+    "bridge_damping_ratio": Range(1e-4, 0.5),
     "bridge_mass_kg": Range(1.0, 1e10, unit="kg"),
+    # the paper estimator's initial state (--initial-*): the body's displacement from the static
+    # equilibrium, its velocity and the road under the wheel at the first sample; far beyond a
+    # real record's (mm, cm/s) and inside where the quadrature stays finite (1e300 overflowed
+    # into class H and a profile of 2e291 m before, issue 13)
+    "initial_displacement_m": Range(-1.0, 1.0, unit="m"),
+    "initial_velocity_m_s": Range(-10.0, 10.0, unit="m/s"),
+    "initial_roughness_m": Range(-1.0, 1.0, unit="m"),
     # the vehicle file's [timing]: delays of a fraction of a sample, their uncertainty
     "delay_s": Range(-1.0, 1.0, lo_open=True, hi_open=True, unit="s"),
     "timing_std_s": Range(0.0, 1.0, hi_open=True, unit="s"),

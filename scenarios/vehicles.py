@@ -14,7 +14,6 @@ forward; the first contact (the front axle) is the vehicle's reference point, ``
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import ClassVar
 
 __all__ = ["SprungMass", "QuarterCar", "TwoAxle", "LinearVehicle", "VEHICLE_MODELS", "PRESETS",
@@ -23,15 +22,20 @@ __all__ = ["SprungMass", "QuarterCar", "TwoAxle", "LinearVehicle", "VEHICLE_MODE
 
 
 def _check(cls, **values) -> None:
-    """Each value a finite number, > 0 unless its name ends in ``_or_zero`` (then >= 0)."""
+    """Each value a finite number inside its range in :data:`scenarios.validate.LIMITS`, by its
+    field name less a ``front_``/``rear_`` prefix (``rear_tyre_stiffness_N_m``: the range of
+    ``tyre_stiffness_N_m``); a name without a range there must be > 0, or >= 0 if it ends in
+    ``_or_zero``. The same ranges as a vehicle file's (``vbi estimate``), so a scenario cannot
+    simulate a vehicle that overflows the engines (k_v = 1e300) or writes a job the estimate
+    refuses (m_v = 1e300); a 400-digit TOML integer is refused by its length, not an
+    OverflowError (issue 13)."""
+    from . import validate
     for name, value in values.items():
         allow_zero = name.endswith("_or_zero")
         field = name.removesuffix("_or_zero")
-        ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-              and (value >= 0 if allow_zero else value > 0))
-        if not ok:
-            raise ValueError(f"{cls}.{field} must be a finite number {'>= 0' if allow_zero else '> 0'}; "
-                             f"got {value!r}")
+        quantity = field.removeprefix("front_").removeprefix("rear_")
+        rng = validate.LIMITS.get(quantity, validate.Range(0.0, lo_open=not allow_zero))
+        validate.number(value, f"{cls}.{field}", rng)
 
 
 def _system(**kwargs):
@@ -222,12 +226,9 @@ class TwoAxle:
             key = f.name + ("_or_zero" if "damping" in f.name else "")
             checks[key] = getattr(self, f.name)
         _check("TwoAxle", **checks)
-        d = self.sensor_offset_m
-        if not (isinstance(d, (int, float)) and math.isfinite(d)
-                and -self.rear_axle_to_cg_m <= d <= self.front_axle_to_cg_m):
-            raise ValueError(f"TwoAxle.sensor_offset_m must be a finite number between "
-                             f"-{self.rear_axle_to_cg_m} and {self.front_axle_to_cg_m} m (on the "
-                             f"body, between the axles); got {d!r}")
+        from . import validate
+        validate.number(self.sensor_offset_m, "TwoAxle.sensor_offset_m (on the body, between the axles)",
+                        lo=-self.rear_axle_to_cg_m, hi=self.front_axle_to_cg_m, unit="m")
 
     @property
     def axle_spacing_m(self) -> float:
@@ -281,10 +282,18 @@ class TwoAxle:
                        primary_sensor="body", body_dof=0)
 
 
+#: The largest magnitude of a general linear vehicle's entries: the widest of the models'
+#: ranges (validate.LIMITS: inertia 1e10 kg m^2, stiffness 1e12 N/m, damping 1e9 N s/m).
+_LINEAR_LIMITS = {"mass": 1e10, "stiffness": 1e12, "damping": 1e9}
+
+
 def _matrix(name, value, n):
+    from . import validate
     try:
-        rows = tuple(tuple(float(v) for v in row) for row in value)
-    except (TypeError, ValueError):
+        rows = tuple(tuple(validate.number(v, f"LinearVehicle.{name}[{i}][{j}]",
+                                           lo=-_LINEAR_LIMITS[name], hi=_LINEAR_LIMITS[name])
+                           for j, v in enumerate(row)) for i, row in enumerate(value))
+    except TypeError:
         raise ValueError(f"LinearVehicle.{name} must be a list of {n} rows of {n} numbers") from None
     if len(rows) != n or any(len(r) != n for r in rows):
         raise ValueError(f"LinearVehicle.{name} must be {n} x {n} (one row and column per DOF); "
@@ -347,6 +356,11 @@ class LinearVehicle:
             if unknown:
                 raise ValueError(f"LinearVehicle.contacts[{i}]: unknown keys {sorted(unknown)}; "
                                  f"allowed: {sorted(allowed)}")
+            from . import validate
+            for key, quantity in (("stiffness_N_m", "tyre_stiffness_N_m"),
+                                  ("damping_N_s_m", "tyre_damping_N_s_m")):
+                if key in c:               # a tyre's ranges
+                    validate.number(c[key], f"LinearVehicle.contacts[{i}].{key}", validate.LIMITS[quantity])
             contacts.append(tuple(sorted(c.items())))
         object.__setattr__(self, "contacts", tuple(contacts))
         if self.sensors is not None:

@@ -4,6 +4,7 @@ warning; nothing is written on an error."""
 
 import csv
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -60,6 +61,19 @@ def _estimate(d, *extra):
 @pytest.mark.parametrize("extra, pieces", [
     (("--bridge-mass", "1e-300"), ("--bridge-mass: mass_kg must be a finite number in [1, 1e+10] kg",)),
     (("--bridge-frequency", "1e-300"), ("--bridge-frequency: frequency_hz", "[0.01, 1000] Hz")),
+    # a damping ratio of 1e-300 rounded the bridge's filter pole to 1 ("unstable or marginal
+    # pole", naming neither the option nor the range)
+    (("--bridge-damping", "1e-300"), ("--bridge-damping: damping_ratio must be a finite number in "
+                                      "[0.0001, 0.5]; got 1e-300",)),
+    (("--bridge-damping", "0.9"), ("--bridge-damping: damping_ratio", "[0.0001, 0.5]")),
+    # the paper estimator's initial state: 1e300 overflowed into Gd = inf, class H and a profile
+    # of 2e291 m, exit 0 (the displacement and the velocity into an unnamed "finite heights")
+    (("--estimator", "paper", "--initial-roughness", "1e300"),
+     ("--initial-roughness must be a finite number in [-1, 1] m; got 1e+300",)),
+    (("--estimator", "paper", "--initial-displacement", "0", "1e300"),
+     ("--initial-displacement: each value must be a finite number in [-1, 1] m; got 1e+300",)),
+    (("--estimator", "paper", "--initial-velocity", "1e300", "0"),
+     ("--initial-velocity: each value must be a finite number in [-10, 10] m/s",)),
 ])
 def test_extreme_options_are_refused(sim, tmp_path, capsys, extra, pieces):
     d = _copy_job(sim, tmp_path)
@@ -88,6 +102,8 @@ def test_extreme_masses_are_refused(sim, capsys, masses, option, piece):
     (VEHICLE.format(m=1000.0, k=5e4, c=1e-300, L=25.0), ("the vehicle damping ratio", "must be in [0.0001, 100]")),
     (VEHICLE.format(m=1000.0, k=5e4, c=5e3, L=1e-300), ("[bridge] span_m must be a finite number in [1, 10000] m",)),
     (VEHICLE.format(m=1e-300, k=5e4, c=5e3, L=25.0), ("[vehicle] mass_kg", "got 1e-300")),
+    (VEHICLE.format(m=1000.0, k=5e4, c=5e3, L=25.0) + "damping_ratio = 1e-300\n",
+     ("vehicle.toml: [bridge]: damping_ratio must be a finite number in [0.0001, 0.5]",)),
     ("[vehicle]\nmass_kg = 1000.0 # \xe9\n".encode("latin-1"), ("vehicle.toml: line 3: not UTF-8 text (byte 0xe9)",)),
 ])
 def test_bad_vehicle_files_name_the_key_and_the_range(sim, tmp_path, capsys, vehicle, pieces):
@@ -121,6 +137,36 @@ def test_a_job_mass_of_400_digits_is_refused(sim, tmp_path, capsys):
     ("", ("sc.toml: the scenario file is empty",)),
     ("name = 3\n", ("name must be a string",)),
     ("bridge = 3\n", ("[bridge] must be a table",)),
+    # the scenario's vehicle: a 400-digit integer was an OverflowError traceback in
+    # scenarios/vehicles.py, k or c = 1e300 a non-finite engine state, m = 1e-300 accelerations
+    # of 3e303 m/s^2; now the vehicle file's ranges (and its frequency and damping checks)
+    (SCENARIO + f"[vehicle]\nmass_kg = {BIG}\n",
+     ("Vehicle.mass_kg must be a finite number in [1, 1e+07] kg", "401 digits")),
+    (SCENARIO + f"[vehicle]\nstiffness_N_m = {BIG}\n", ("Vehicle.stiffness_N_m", "(0, 1e+12] N/m")),
+    (SCENARIO + f"[vehicle]\ndamping_N_s_m = {BIG}\n", ("Vehicle.damping_N_s_m", "(0, 1e+09] N s/m")),
+    (SCENARIO + "[vehicle]\nstiffness_N_m = 1e300\n",
+     ("Vehicle.stiffness_N_m must be a finite number in (0, 1e+12] N/m; got 1e+300",)),
+    (SCENARIO + "[vehicle]\ndamping_N_s_m = 1e300\n",
+     ("Vehicle.damping_N_s_m must be a finite number in (0, 1e+09] N s/m; got 1e+300",)),
+    (SCENARIO + "[vehicle]\nmass_kg = 1e-300\n", ("Vehicle.mass_kg", "[1, 1e+07] kg; got 1e-300")),
+    (SCENARIO + "[vehicle]\nmass_kg = 1e300\n", ("Vehicle.mass_kg", "[1, 1e+07] kg; got 1e+300")),
+    (SCENARIO + "[vehicle]\nstiffness_N_m = 1e-9\n",
+     ("[vehicle] (sprung_mass) in pass 1", "the vehicle frequency", "must be in [0.01, 200] Hz")),
+    (SCENARIO + "[vehicle]\ndamping_N_s_m = 1e9\n",
+     ("[vehicle] (sprung_mass) in pass 1", "the vehicle damping ratio", "must be in [0.0001, 100]")),
+    (SCENARIO + f'[vehicle]\nmodel = "quarter_car"\naxle_mass_kg = {BIG}\n',
+     ("QuarterCar.axle_mass_kg must be a finite number in [0.1, 1e+07] kg", "401 digits")),
+    (SCENARIO + '[vehicle]\npreset = "vbi2d-two-axle"\nrear_tyre_stiffness_N_m = 1e300\n',
+     ("TwoAxle.rear_tyre_stiffness_N_m must be a finite number in (0, 1e+12] N/m",)),
+    (SCENARIO + '[vehicle]\nmodel = "two_axle"\nsensor_offset_m = 1e300\n',
+     ("TwoAxle.sensor_offset_m", "in [-2, 2] m")),
+    (SCENARIO + f'[vehicle]\nmodel = "linear"\ndof_names = ["body"]\nmass = [[{BIG}]]\n'
+     'stiffness = [[0.0]]\ndamping = [[0.0]]\n[[vehicle.contacts]]\nname = "wheel"\ndof = "body"\n'
+     'offset_m = 0.0\nstiffness_N_m = 5e4\n', ("LinearVehicle.mass[0][0] must be a finite number", "401 digits")),
+    (SCENARIO + '[vehicle]\nmodel = "linear"\ndof_names = ["body"]\nmass = [[1000.0]]\n'
+     'stiffness = [[0.0]]\ndamping = [[0.0]]\n[[vehicle.contacts]]\nname = "wheel"\ndof = "body"\n'
+     'offset_m = 0.0\nstiffness_N_m = 1e300\n',
+     ("LinearVehicle.contacts[0].stiffness_N_m must be a finite number in (0, 1e+12] N/m",)),
 ])
 def test_bad_scenario_files_are_refused_by_name(tmp_path, capsys, text, pieces):
     path = tmp_path / "sc.toml"
@@ -228,6 +274,12 @@ def test_time_in_ms_without_a_unit_gets_the_likely_cause(sim, tmp_path, capsys):
      ("seed_keys must be a list of parameter names", "got 'replicate'")),
     (SWEEP + "[axes]\nreplicate = { range = [0, 100000000] }\n",
      ("100,000,000 runs (replicate 100000000) exceed the limit of 200,000 runs",)),
+    # a 400-digit value of a parameter: each run failed with a bare "OverflowError: int too
+    # large to convert to float" (no key named); refused before any run, with the key's range
+    (SWEEP + f'[axes]\n"vehicle.mass_kg" = [{BIG}]\n',
+     ("parameter 'vehicle.mass_kg' must be a finite number in [1, 1e+07] kg", "401 digits")),
+    (SWEEP + f'[axes]\nreplicate = [0, {BIG}]\n',
+     ("parameter 'replicate' must be a number within the range of a float", "401 digits")),
     (SWEEP + "[axes]\nreplicate = { range = [0, 3000] }\nvariant = { range = [0, 3000] }\n",
      ("9,000,000 runs (replicate 3000 x variant 3000) exceed the limit",)),
     (SWEEP + f"[axes]\nreplicate = {{ range = [0, {BIG}] }}\n", ("runs (replicate", "exceed the limit")),
@@ -289,6 +341,67 @@ def test_a_corrupted_number_in_a_finished_row_is_dropped_and_run_again(tmp_path,
     assert again[rows[2][0]]["err2"] == good          # the run done again gives the same number
 
 
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory):
+    """A finished 3-run sweep: (the sweep, its folder's runs.csv text)."""
+    from scenarios import sweeps
+    root = tmp_path_factory.mktemp("finished")
+    (root / "s.toml").write_text(SWEEP + "[axes]\nreplicate = [0, 1, 2]\n")
+    sweep = sweeps.load_spec(root / "s.toml")
+    result = sweeps.run_sweep(sweep, root / "out", sweeps.SerialExecutor(), progress=False)
+    assert result.failed == 0
+    return sweep, (root / "out" / "runs.csv").read_text()
+
+
+@pytest.mark.parametrize("column, value, why", [
+    ("err2", "", "is missing in a finished run (its err2_band has a value)"),
+    ("err2", "nan", "is missing in a finished run (its err2_band has a value)"),
+    ("err1", "", "is missing in a finished run (its err1_band has a value)"),
+    ("err2", "inf", "is not finite"),
+    ("err2", "1e400", "is not finite"),
+    ("err2", "-1", "is negative"),
+    ("lift_off_fraction_bridge", "1.5", "is above 1"),
+    ("wall_s", "-inf", "is not finite"),
+])
+def test_a_damaged_value_in_a_finished_row_is_dropped_and_run_again(finished_sweep, tmp_path, capsys,
+                                                                      column, value, why):
+    """An ok row whose err2 was blanked, nan, inf, 1e400 or -1 was kept as finished, and the
+    summary averaged it (err2 -1: a mean of -4.25 %, a minimum of -100 %) or left it out while
+    counting the run; now it is treated as damaged, as a non-number already was."""
+    from scenarios import sweeps
+    sweep, text = finished_sweep
+    out = tmp_path / "out"
+    out.mkdir()
+    rows = list(csv.reader(text.splitlines()))
+    col = rows[0].index(column)
+    good = {r[0]: r[rows[0].index("err2")] for r in rows[1:]}
+    rows[2][col] = value
+    with (out / "runs.csv").open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+    (out / "sweep.json").write_text(json.dumps({"digest": sweep.digest()}))
+    result = sweeps.run_sweep(sweep, out, sweeps.SerialExecutor(), progress=False)
+    err = capsys.readouterr().err
+    assert f"{out / 'runs.csv'}: line 3: run {rows[2][0]}: {column} {value!r} {why}" in err
+    assert result.ran == 1 and len(result.rows) == 3 and result.failed == 0
+    again = {r["run_id"]: r for r in csv.DictReader((out / "runs.csv").open())}
+    assert {k: r["err2"] for k, r in again.items()} == good   # the run done again: the same err2
+    summary = sweeps.group_summary(result.rows, [])[0]
+    assert summary["err2_min_pct"] > 0
+
+
+def test_a_smooth_bridge_s_finished_rows_are_kept(tmp_path, capsys):
+    """err2 is NaN on a smooth bridge (no relative error) in a finished row: not damage."""
+    from scenarios import sweeps
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\nseed = 5\n[base]\napproach_length_m = 2.0\ndeparture_length_m = 1.0\n'
+                    '[axes]\nreplicate = [0, 1]\n')       # a scenario table: smooth by default
+    sweep = sweeps.load_spec(path)
+    first = sweeps.run_sweep(sweep, tmp_path / "out", sweeps.SerialExecutor(), progress=False)
+    assert first.failed == 0 and all(math.isnan(r["err2"]) for r in first.rows)
+    again = sweeps.run_sweep(sweep, tmp_path / "out", sweeps.SerialExecutor(), progress=False)
+    assert again.ran == 0 and "dropped" not in capsys.readouterr().err
+
+
 def test_a_sweep_whose_executor_cannot_start_leaves_nothing(tmp_path):
     """(An unreachable --scheduler left sweep.json behind; the Dask client's 30 s timeout is too
     slow for the default run, so an executor that fails to start stands in for it.)"""
@@ -309,6 +422,29 @@ def test_scenario_files_keep_loading(tmp_path):
     sc = scenarios.paper("E", seed=3)
     back = scenarios.load(scenarios.save(sc, tmp_path / "p.toml"))
     assert back.to_dict() == sc.to_dict()
+
+
+def test_every_vehicle_preset_and_example_stays_a_valid_scenario_file(tmp_path):
+    """The vehicles' ranges refuse no vehicle the suite ships: each preset in a scenario file
+    loads back equal, and the example sweep and every study's sweep build."""
+    import dataclasses
+
+    from scenarios import studies, sweeps
+    from scenarios.vehicles import PRESETS, preset
+    for name in PRESETS:
+        sc = dataclasses.replace(scenarios.paper("C", seed=1), vehicle=preset(name))
+        back = scenarios.load(scenarios.save(sc, tmp_path / f"{name}.toml"))
+        assert back.to_dict() == sc.to_dict()
+    import tomllib
+
+    from scenarios.benchmark import benchmark_sweep
+    assert len(sweeps.Sweep.from_spec(tomllib.loads(sweeps.EXAMPLE_TOML))) == 1000
+    built = [benchmark_sweep()] + [study.build() for study in studies.STUDIES.values() if study.build]
+    for sweep in built:
+        if sweep.task:                       # the benchmark's cases: its stated scenarios
+            continue
+        for task in sweep.tasks():           # every run's scenario, as a worker builds it
+            sweeps.build_scenario(task["base"], task["params"], task["seed"])
 
 
 @pytest.mark.parametrize("offset, before, value, piece", [
