@@ -29,6 +29,7 @@ Model (docs/design.md, "Physics conventions")
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -154,6 +155,27 @@ class BeamModel:
         psi[~on] = 0.0
         return phi.reshape(shape + (-1,)), psi.reshape(shape + (-1,))
 
+    @functools.cached_property
+    def midspan_shapes(self):
+        """Mode-shape rows at the deck's middle (nm,) and at every span's middle (n_spans, nm)."""
+        return (self.shapes_at(np.array([0.5 * self.span]))[0][0],
+                self.shapes_at(self.bridge.span_midpoints_m)[0])
+
+    def shape_functions_at(self, x: np.ndarray):
+        """The element and the Hermite shape functions at deck positions ``x`` (1-D, in [0, span]).
+
+        Returns ``(elem, shp)``: ``elem`` (len(x),) int64 and ``shp`` (len(x), 8), the shape
+        functions N_1..N_4 and their x-derivatives, so that
+        ``phi(x) = shp[:, :4] @ modes[2 e : 2 e + 4]`` (and ``psi`` with ``shp[:, 4:]``), as in
+        :meth:`shapes_at` (the reference kernel evaluates them per step)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        nodes = self._node_x
+        e = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, self.n_elements - 1)
+        le = np.asarray(self.bridge.element_length_m)[e]
+        xi = np.clip((x - nodes[e]) / le, 0.0, 1.0)
+        n, dn = hermite_shape(xi, le[:, None])
+        return e.astype(np.int64), np.ascontiguousarray(np.hstack([n, dn]))
+
     def nodal_displacements(self, q: np.ndarray) -> np.ndarray:
         """Vertical nodal displacements [m] for modal states ``q`` (shape (..., n_modes))."""
         return q @ self.modes[0::2].T
@@ -188,6 +210,8 @@ class ReferenceEngine(Engine):
         self.extrapolate = bool(extrapolate)
         self.beam_rate_hz = beam_rate_hz
         self._models: dict = {}
+        self._steppers: dict = {}
+        self._last_grid = None
 
     def versions(self) -> dict:
         return versions_of("numpy", "scipy")
@@ -196,6 +220,9 @@ class ReferenceEngine(Engine):
         """The (cached) FE model of ``bridge`` (a ``scenarios.Bridge``, or a problem)."""
         key = getattr(bridge, "bridge_key", bridge)
         if key not in self._models:
+            if len(self._models) >= 32:          # bound the caches over long sweeps
+                self._models.clear()
+                self._steppers.clear()
             self._models[key] = BeamModel(getattr(bridge, "bridge", bridge))
         return self._models[key]
 
@@ -209,7 +236,8 @@ class ReferenceEngine(Engine):
             return self._march(problem, sub, self._grid(problem, sub))
         grid = self._grid(problem, 2 * sub)
         fine = self._march(problem, 2 * sub, grid)
-        coarse = self._march(problem, sub, {key: (val[::2] if key in ("x", "R", "Rp", "V", "row") else val)
+        coarse = self._march(problem, sub, {key: (np.ascontiguousarray(val[::2])
+                                                  if key in ("x", "R", "vRp", "V", "row") else val)
                                             for key, val in grid.items()})
         if fine.truth["lift_off"].any() or coarse.truth["lift_off"].any() or any(
                 fine.truth[f"lift_off/{c.name}"].any() for c in problem.vehicle.contacts):
@@ -230,19 +258,59 @@ class ReferenceEngine(Engine):
         return fine
 
     def _grid(self, problem, sub: int) -> dict:
-        """Contact positions, roughness and contact-point mode shapes at every internal step."""
+        """Contact positions, roughness and the Hermite shape functions at every internal step.
+
+        The last grid is kept: a run's passes share their road and positions (the same speed,
+        another mass), so the second pass reuses the first's (``_grid_key``)."""
+        key = self._grid_key(problem, sub)
+        cached = self._last_grid
+        if cached is not None and cached[0] is problem.roughness and cached[1] == key:
+            return cached[2]
         beam = self.model(problem)
         t = problem.step_times(sub)
         x_rows, row_of = problem.contact_rows(t)
         R, Rp = (v[row_of] for v in problem.roughness.height_and_slope(x_rows))
         V = problem.contact_speed(t)                               # (steps, contacts)
-        # the mode shapes only where a contact is on the deck: row -1 elsewhere (zero shapes)
+        # the shape functions only where a contact is on the deck: row -1 elsewhere
         deck = np.flatnonzero((x_rows >= 0.0) & (x_rows <= beam.span))
-        phi, psi = beam.shapes_at(x_rows[deck])
+        elem, shp = beam.shape_functions_at(x_rows[deck])
         deck_row = np.full(x_rows.size, -1, dtype=np.int64)
         deck_row[deck] = np.arange(deck.size)
-        return {"x": x_rows[row_of], "R": R, "Rp": Rp, "V": V, "row": deck_row[row_of],
-                "phi": np.ascontiguousarray(phi), "psi": np.ascontiguousarray(psi)}
+        grid = {"x": x_rows[row_of], "R": np.ascontiguousarray(R), "V": V,
+                "vRp": np.ascontiguousarray(V * Rp), "row": np.ascontiguousarray(deck_row[row_of]),
+                "elem": elem, "shp": shp}
+        self._last_grid = (problem.roughness, key, grid)
+        return grid
+
+    @staticmethod
+    def _grid_key(problem, sub: int) -> tuple:
+        """What a grid depends on besides the roughness object (compared by identity)."""
+        return (sub, problem.bridge_key, problem.trajectories, problem.contact_vehicle,
+                tuple(problem.vehicle.contact_offsets_m.tolist()), problem.end_m,
+                problem.sampling_rate_hz)
+
+    def _stepper(self, problem, h: float):
+        """The bridge's modal trapezoidal step at ``h`` (cached per bridge and step).
+
+        Per mode j: q'' + d_j q' + w_j^2 q = sum_k phi_j(x_k) F_k. Newmark's average
+        acceleration is the trapezoidal rule on y = (q, q'): y_{n+1} = G y_n + H (f_n + f_{n+1});
+        returns G as its rows G_00, G_01, G_10, G_11 (4, nm) and H's two rows Hq, Hv (nm,)."""
+        key = (problem.bridge_key, h)
+        if key not in self._steppers:
+            beam = self.model(problem)
+            nm = beam.omega.size
+            A = np.zeros((nm, 2, 2))
+            A[:, 0, 1] = 1.0
+            A[:, 1, 0] = -beam.omega**2
+            A[:, 1, 1] = -beam.modal_damping
+            I2 = np.eye(2)
+            lhs = I2 - 0.5 * h * A
+            G = np.linalg.solve(lhs, I2 + 0.5 * h * A)              # (nm, 2, 2)
+            H = np.linalg.solve(lhs, np.broadcast_to([[0.0], [0.5 * h]], (nm, 2, 1)))[:, :, 0]
+            G4 = np.ascontiguousarray(G.reshape(nm, 4).T)        # rows G_00, G_01, G_10, G_11
+            self._steppers[key] = (G4, np.ascontiguousarray(H[:, 0]),
+                                   np.ascontiguousarray(H[:, 1]))
+        return self._steppers[key]
 
     def _march(self, problem, sub: int, grid: dict) -> Record:
         """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``."""
@@ -253,31 +321,17 @@ class ReferenceEngine(Engine):
         t_sensor = problem.sample_times()
         h = 1.0 / problem.sampling_rate_hz / sub
         n_steps = (t_sensor.size - 1) * sub
-        x, R, Rp = grid["x"], grid["R"], grid["Rp"]
+        x, R = grid["x"], grid["R"]
         nc = x.shape[1]
-        on = (x >= 0.0) & (x <= beam.span)                          # (steps, contacts)
-        any_on = on.any(axis=1)
-        first_on = int(np.argmax(any_on)) if any_on.any() else n_steps + 1
-        last_on = int(len(any_on) - 1 - np.argmax(any_on[::-1])) if any_on.any() else -1
+        row = grid["row"]
+        steps_on = np.flatnonzero((row >= 0).any(axis=1))         # a contact on the deck
+        first_on = int(steps_on[0]) if steps_on.size else n_steps + 1
+        last_on = int(steps_on[-1]) if steps_on.size else -1
         nm = beam.omega.size
 
-        # Bridge, per mode j: q'' + d_j q' + w_j^2 q = sum_k phi_j(x_k) F_k. Newmark's average
-        # acceleration is the trapezoidal rule on y = (q, q'): y_{n+1} = G y_n + H (f_n + f_{n+1}).
-        A = np.zeros((nm, 2, 2))
-        A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -beam.omega**2
-        A[:, 1, 1] = -beam.modal_damping
-        I2 = np.eye(2)
-        lhs = I2 - 0.5 * h * A
-        G = np.linalg.solve(lhs, I2 + 0.5 * h * A)              # (nm, 2, 2)
-        H = np.linalg.solve(lhs, np.broadcast_to([[0.0], [0.5 * h]], (nm, 2, 1)))[:, :, 0]
-        Hq, Hv = H[:, 0], H[:, 1]
-
-        # the mode shapes at the contacts: rows of phi and psi, grid["row"][step, contact]
-        # (-1 off the deck)
-        phi, psi, row = grid["phi"], grid["psi"], np.ascontiguousarray(grid["row"])
+        G, Hq, Hv = self._stepper(problem, h)
         V = grid["V"]
-        conv_v = np.ascontiguousarray(V if phys.convective_term else np.zeros_like(V))
+        conv_v = V if phys.convective_term else np.zeros_like(V)
 
         # the vehicle's Newmark step (beta = 1/4, gamma = 1/2), eliminated through its constant
         # effective matrix: u'' = u0'' - S A^T f with S = (M + h/2 C + h^2/4 K)^-1
@@ -295,7 +349,7 @@ class ReferenceEngine(Engine):
         with np.errstate(divide="ignore", invalid="ignore"):
             relax_a = np.where(cc > 0, (cc / h - kc / 2) / (cc / h + kc / 2), 0.0)
             relax_b = np.where(cc > 0, W / (cc / h + kc / 2), W / kc)
-        vRp = np.ascontiguousarray(V * Rp)
+        vRp = grid["vRp"]
 
         Y = np.zeros((2, nm))                          # bridge modal (q, q'), at rest
         fprev = np.zeros((2, nm))                      # H phi F of the previous step
@@ -306,27 +360,28 @@ class ReferenceEngine(Engine):
         udd = np.linalg.solve(Mv, -Cv @ ud - Kv @ u - Ac.T @ f)
         F = -W + f if phys.interaction else -W
         if first_on == 0:
-            phi0 = np.array([phi[r] if r >= 0 else np.zeros(nm) for r in row[0]])
+            on0 = row[0] >= 0
+            phi0 = np.zeros((nc, nm))
+            phi0[on0] = beam.shapes_at(x[0][on0])[0]
             fprev = np.ascontiguousarray(np.stack([Hq, Hv]) * (F @ phi0))
         n_out = t_sensor.size
         U, Ud, Udd = (np.zeros((n_out, veh.n_dof)) for _ in range(3))
         Wc, Fo, Lo = (np.zeros((n_out, nc)) for _ in range(3))
         U[0], Ud[0], Udd[0], Wc[0], Fo[0] = u, ud, udd, w, -W + f
         Qs = np.zeros((n_out, nm))
-        march(sub, h, first_on, last_on, np.ascontiguousarray(G), Hq.copy(), Hv.copy(),
-              np.ascontiguousarray(R), vRp, phi, psi, row, conv_v, S @ Cv, S @ Kv,
+        Wb = np.zeros((n_out, nc))
+        if first_on == 0:
+            Wb[0] = phi0 @ Y[0]
+        march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, beam.modes, grid["elem"],
+              grid["shp"], row, conv_v, S @ Cv, S @ Kv,
               bool(np.any(Cv) or np.any(Kv)), np.ascontiguousarray(Ac), SAt, base_lhs, kc, cc, W,
               relax_a, relax_b, phys.contact == "unilateral", bool(phys.interaction),
-              u, ud, udd, w, Y, fprev, U, Ud, Udd, Wc, Fo, Lo, Qs)
+              u, ud, udd, w, Y, fprev, U, Ud, Udd, Wc, Fo, Lo, Qs, Wb)
 
         if not (np.all(np.isfinite(U)) and np.all(np.isfinite(Udd)) and np.all(np.isfinite(Y))):
             bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.all(np.isfinite(Udd), axis=1))))
             raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
-        rows_s = row[::sub]                                         # (n_out, nc)
-        phi_s = np.where((rows_s >= 0)[..., None], phi[np.maximum(rows_s, 0)], 0.0) if phi.size \
-            else np.zeros(rows_s.shape + (nm,))
-        phi_mid, _ = beam.shapes_at(np.array([0.5 * beam.span]))
-        phi_spans, _ = beam.shapes_at(problem.bridge.span_midpoints_m)
+        phi_mid, phi_spans = beam.midspan_shapes
         beam_every = max(1, int(round(problem.sampling_rate_hz / self.beam_rate_hz)))
         meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,
                 "integrator": "Newmark average acceleration (trapezoidal, modal)",
@@ -335,7 +390,7 @@ class ReferenceEngine(Engine):
                             "interaction": phys.interaction, "contact": phys.contact}}
         return Record.from_states(
             problem, t_sensor, u=U, ud=Ud, udd=Udd, contact_x=x[::sub], contact_disp=Wc,
-            bridge_disp=np.einsum("tkm,tm->tk", phi_s, Qs), contact_force=Fo, lift_off=Lo,
-            midspan_disp=Qs @ phi_mid[0], span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x,
+            bridge_disp=Wb, contact_force=Fo, lift_off=Lo,
+            midspan_disp=Qs @ phi_mid, span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x,
             beam_t=t_sensor[::beam_every], beam_disp=beam.nodal_displacements(Qs[::beam_every]),
             meta=meta)

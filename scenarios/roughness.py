@@ -388,6 +388,24 @@ def _uniform_grid(v: np.ndarray):
     return float(v[0]), float(step), int(v.size)
 
 
+_CZT_PLANS: dict = {}
+
+
+def _czt_plan(size: int, m: int, dn_dx: float, n0_dx: float, w: complex):
+    """A chirp z-transform plan of ``size`` harmonics onto ``m`` points and the block's phase
+    ramp, kept across calls (a sweep's profiles share their wavenumbers and grid step: only
+    the phases change), at most 16 of them."""
+    key = (size, m, dn_dx, n0_dx)
+    plan = _CZT_PLANS.get(key)
+    if plan is None:
+        from scipy import signal               # lazy: scipy's import dominates a CLI's start-up
+        if len(_CZT_PLANS) >= 16:
+            _CZT_PLANS.clear()
+        plan = _CZT_PLANS[key] = (signal.CZT(size, m=m, w=w, a=1.0),
+                                  np.exp(2j * np.pi * n0_dx * np.arange(m)))
+    return plan
+
+
 def _harmonics_on_grid(n: np.ndarray, coefs, x0: float, dx: float, count: int) -> list:
     """Re sum_i c_i exp(2 pi i n_i x_k) on x_k = x0 + k dx, for each coefficient vector of
     ``coefs``, by a chirp z-transform.
@@ -396,17 +414,13 @@ def _harmonics_on_grid(n: np.ndarray, coefs, x0: float, dx: float, count: int) -
     instead of O(N K). Evaluated in blocks of x so that the chirp phase stays accurate; one
     transform plan serves every block of a size and every coefficient vector.
     """
-    from scipy import signal                   # lazy: scipy's import dominates a CLI's start-up
     n0, dn, _ = _uniform_grid(n)
     outs = [np.empty(count) for _ in coefs]
     block = 4096
     w = np.exp(2j * np.pi * dn * dx)          # czt: z_k = sum_i c_i w^(i k) with a = 1
-    plans = {}
     for start in range(0, count, block):
         m = min(block, count - start)
-        if m not in plans:
-            plans[m] = (signal.CZT(n.size, m=m, w=w, a=1.0), np.exp(2j * np.pi * n0 * dx * np.arange(m)))
-        plan, tail = plans[m]
+        plan, tail = _czt_plan(n.size, m, dn * dx, n0 * dx, w)
         shift = np.exp(2j * np.pi * n * (x0 + start * dx))   # to the block's first point
         for out, coef in zip(outs, coefs):
             out[start:start + m] = (plan(coef * shift) * tail).real

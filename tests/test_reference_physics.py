@@ -161,3 +161,65 @@ def test_unknown_engine_and_bad_pass_index():
     with pytest.raises(ValueError, match="pass_index"):
         engines.get("reference").simulate(scenarios.paper("A"), 5)
     assert "reference" in engines.available()
+
+
+def test_compiled_march_equals_a_plain_nodal_newmark_solve():
+    """The compiled modal march (engines/reference_kernel.py) against Newmark's average
+    acceleration written out on the monolithic nodal system (bridge FE DOFs and the sprung mass,
+    the wheel's coupling rebuilt every step from its Hermite shape functions, the exact
+    kinematics w' = N q' + v N' q + v R'): the modal form is an exact change of variables, so
+    the two agree to rounding."""
+    from engines.reference import hermite_shape
+    sc = dataclasses.replace(scenarios.paper("C", seed=2), approach_length_m=2.0,
+                             departure_length_m=1.0,
+                             bridge=dataclasses.replace(scenarios.paper("C").bridge, n_elements=6))
+    eng = ReferenceEngine(extrapolate=False)
+    rec = eng.simulate(sc, 0)
+    beam = eng.model(sc.bridge)
+    veh, ps = sc.vehicle, sc.passes[0]
+    m, k, c, v = veh.mass_kg + ps.added_mass_kg, veh.stiffness_N_m, veh.damping_N_s_m, ps.speed_m_s
+    nb = beam.free_dofs.size
+    M = np.zeros((nb + 1, nb + 1))
+    M[:nb, :nb], M[nb, nb] = beam.mass, m
+    Kb = beam.stiffness
+    Cb = beam.rayleigh_alpha * beam.mass + beam.rayleigh_beta * Kb
+    h = 1.0 / sc.sensor.sampling_rate_hz
+    t = rec.t
+    x = -sc.approach_length_m + v * t
+    R, Rp = sc.roughness.height(x), sc.roughness.slope(x)
+
+    def shapes(xx):                      # N(x), N'(x) on the free DOFs (zero off the deck)
+        n_full, dn_full = np.zeros(2 * (beam.n_elements + 1)), np.zeros(2 * (beam.n_elements + 1))
+        if 0.0 <= xx <= beam.span:
+            nodes = beam.node_x
+            e = min(int(np.searchsorted(nodes, xx, side="right")) - 1, beam.n_elements - 1)
+            le = nodes[e + 1] - nodes[e]
+            n, dn = hermite_shape(np.array([(xx - nodes[e]) / le]), le)
+            n_full[2 * e:2 * e + 4], dn_full[2 * e:2 * e + 4] = n[0], dn[0]
+        return n_full[beam.free_dofs], dn_full[beam.free_dofs]
+
+    def system(i):                       # C(t), K(t) and the load of the coupled system at t_i
+        N, dN = shapes(x[i])
+        a = np.append(-N, 1.0)           # f = k (a.z - R) + c (a.z' - v N'.q - v R')
+        K = np.zeros((nb + 1, nb + 1))
+        C = np.zeros((nb + 1, nb + 1))
+        K[:nb, :nb], C[:nb, :nb] = Kb, Cb
+        conv = np.append(-v * dN, 0.0)
+        K += np.outer(a, k * a + c * conv)      # vehicle: +f; bridge: -N f (F = -W + f on it)
+        C += c * np.outer(a, a)
+        load = np.append(-N * m * GRAVITY, 0.0) + a * (k * R[i] + c * v * Rp[i])
+        return C, K, load
+
+    z = np.zeros(nb + 1)
+    z[nb] = R[0]                         # static equilibrium over R(x0), at rest
+    zd = np.zeros(nb + 1)
+    C, K, load = system(0)
+    zdd = np.linalg.solve(M, load - C @ zd - K @ z)
+    acc = [zdd[nb]]
+    for i in range(1, t.size):
+        C, K, load = system(i)
+        zt, zdt = z + h * zd + h * h / 4 * zdd, zd + h / 2 * zdd
+        zdd = np.linalg.solve(M + h / 2 * C + h * h / 4 * K, load - C @ zdt - K @ zt)
+        z, zd = zt + h * h / 4 * zdd, zdt + h / 2 * zdd
+        acc.append(zdd[nb])
+    assert np.max(np.abs(rec.acc - np.array(acc))) < 1e-9 * np.max(np.abs(rec.acc))
