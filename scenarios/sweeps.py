@@ -46,7 +46,8 @@ import numpy as np
 
 from . import conditions as _conditions
 
-__all__ = ["Sweep", "PARAMETERS", "run_sweep", "SweepResult", "execute_task", "build_scenario",
+__all__ = ["Sweep", "PARAMETERS", "run_sweep", "SweepResult", "execute_task", "execute_batch",
+           "build_scenario",
            "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor",
            "DaskExecutor", "make_executor", "SweepProgress", "group_summary", "load_spec",
            "EXAMPLE_TOML", "parent_rss_mb"]
@@ -596,8 +597,11 @@ def _blank_row(task: dict) -> dict:
     return row
 
 
-def failed_row(task: dict, exc: BaseException | str) -> dict:
-    """The row of a run that could not complete (used by the executors for lost tasks)."""
+def failed_row(task, exc: BaseException | str):
+    """The row of a run that could not complete (used by the executors for lost tasks); for a
+    batch of tasks (a list, :func:`execute_batch`), one such row per task."""
+    if isinstance(task, list):
+        return [failed_row(t, exc) for t in task]
     row = _blank_row(task)
     row["error"] = exc if isinstance(exc, str) else _error_text(exc)
     return row
@@ -639,6 +643,61 @@ def execute_task(task: dict) -> dict:
     row["wall_s"] = time.perf_counter() - start
     row["cpu_s"] = time.process_time() - cpu
     return row
+
+
+def execute_batch(tasks: list) -> list:
+    """Run several tasks one after the other in this worker and return their rows, one per
+    task (each as :func:`execute_task` makes it: a failed run is that run's row).
+
+    A sweep sends its runs to the workers in batches (:class:`_Batches`) so that a run of a
+    few milliseconds does not pay a submission's scheduling and pickling each; the worker's
+    caches (the engine instance and its bridge models, the roughness transform plans) serve
+    the whole batch.
+    """
+    return [execute_task(task) for task in tasks]
+
+
+#: A batch of runs aims at this much work in a worker [s] (so scheduling costs a per cent or
+#: so), holds at most ``MAX_BATCH`` runs and at most a fair share of what is left.
+BATCH_TARGET_S = 0.5
+MAX_BATCH = 64
+
+
+class _Batches:
+    """The tasks grouped into batches sized from the runs' measured wall time (an iterator of
+    lists). Until a row has come back a batch holds one run; then about ``BATCH_TARGET_S`` of
+    work, at most ``MAX_BATCH`` runs and at most 1 / (2 workers) of the runs left, so that the
+    workers finish together. ``size`` fixes the batch size instead."""
+
+    def __init__(self, tasks, total: int, workers: int, size: int | None = None):
+        self._tasks = iter(tasks)
+        self.left = int(total)
+        self.workers = max(1, int(workers))
+        self.size = size
+        self.run_s = None
+
+    def observe(self, row: dict) -> None:
+        """Update the run-time estimate with a finished row's wall time."""
+        wall = row.get("wall_s")
+        if isinstance(wall, float) and math.isfinite(wall) and wall >= 0:
+            self.run_s = wall if self.run_s is None else 0.8 * self.run_s + 0.2 * wall
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> list:
+        if self.size:
+            n = self.size
+        elif self.run_s is None:
+            n = 1
+        else:
+            n = min(int(BATCH_TARGET_S / max(self.run_s, 1e-4)), MAX_BATCH,
+                    self.left // (2 * self.workers))
+        batch = list(itertools.islice(self._tasks, max(1, n)))
+        if not batch:
+            raise StopIteration
+        self.left -= len(batch)
+        return batch
 
 
 # ---------------------------------------------------------------------- durable results
@@ -760,7 +819,8 @@ def _cell(value):
 
 # ---------------------------------------------------------------------- progress
 class SweepProgress:
-    """A progress bar on stderr: runs done, failures, elapsed and estimated time left.
+    """A progress bar on stderr: runs done, failures, runs per second, elapsed and estimated
+    time left.
 
     On a terminal it redraws one line; otherwise it prints a line every 5 % or 15 s.
     """
@@ -802,8 +862,9 @@ class SweepProgress:
         bar = "#" * int(round(frac * width))
         left = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
         fail = f", {self.failed} failed" if self.failed else ""
+        rate = f"{self.done / elapsed:.1f} runs/s, " if elapsed > 0 and self.done else ""
         return (f"{self.label} [{bar:<{width}}] {self.done}/{self.total}{fail}  "
-                f"{_clock(elapsed)} elapsed, ~{_clock(left)} left")
+                f"{rate}{_clock(elapsed)} elapsed, ~{_clock(left)} left")
 
     def close(self) -> None:
         if self.enabled and self.tty and self.done < self.total:
@@ -1281,7 +1342,8 @@ def _adopt(sweep: Sweep, csv_path: Path, keep_as: Path) -> None:
 
 def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
               retry_failed: bool = False, fresh: bool = False, max_runs: int | None = None,
-              label: str | None = None, memory_limit_bytes: int | None = None) -> SweepResult:
+              label: str | None = None, memory_limit_bytes: int | None = None,
+              batch_size: int | None = None) -> SweepResult:
     """Run the unfinished runs of ``sweep`` and append their rows to ``out_dir/runs.csv``.
 
     Parameters
@@ -1302,6 +1364,9 @@ def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
     memory_limit_bytes : int, optional
         Refuse a run whose estimated memory exceeds this (a failed row saying so; default
         :func:`scenarios.resources.memory_limit_bytes`).
+    batch_size : int, optional
+        Runs per submission to a worker (default: sized from the runs' wall time, see
+        :class:`_Batches`); a batch's rows are written as it finishes.
     """
     from .folderlock import folder_lock
     from .outputs import MANIFEST
@@ -1309,6 +1374,8 @@ def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
 
     if max_runs is not None:
         max_runs = integer(max_runs, "max_runs (--max-runs)", 0)
+    if batch_size is not None:
+        batch_size = integer(batch_size, "batch_size (--batch-size)", 1, 100_000)
     out = Path(out_dir)
     # what this call creates, to remove again if it fails before any result exists (an
     # unreachable scheduler left sweep.json in a folder of its own)
@@ -1320,7 +1387,8 @@ def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
         with folder_lock(out, f"sweep {sweep.name!r}"):
             return _run_sweep_locked(sweep, out, executor, progress=progress,
                                      retry_failed=retry_failed, fresh=fresh, max_runs=max_runs,
-                                     label=label, memory_limit_bytes=memory_limit_bytes)
+                                     label=label, memory_limit_bytes=memory_limit_bytes,
+                                     batch_size=batch_size)
     except BaseException:
         if not (out / "runs.csv").exists():
             for path in reversed(created):            # files, then folders innermost first
@@ -1330,7 +1398,7 @@ def run_sweep(sweep: Sweep, out_dir, executor=None, *, progress: bool = True,
 
 
 def _run_sweep_locked(sweep, out, executor, *, progress, retry_failed, fresh, max_runs, label,
-                      memory_limit_bytes):
+                      memory_limit_bytes, batch_size):
     from .report import write_json
 
     meta_path, csv_path = out / "sweep.json", out / "runs.csv"
@@ -1372,15 +1440,17 @@ def _run_sweep_locked(sweep, out, executor, *, progress, retry_failed, fresh, ma
             cpu_before = _cpu_times()
             start = time.perf_counter()
             try:
-                gen = executor.map_unordered(execute_task, (
-                    {**t, "memory_limit_bytes": memory_limit_bytes}
-                    for t in sweep.tasks() if t["run_id"] in todo_set))
-                for row in gen:
-                    store.append(row)
-                    bar.update(row)
-                    ran += 1
-                    if isinstance(row.get("cpu_s"), float) and math.isfinite(row["cpu_s"]):
-                        own_cpu += row["cpu_s"]
+                batches = _Batches(({**t, "memory_limit_bytes": memory_limit_bytes}
+                                    for t in sweep.tasks() if t["run_id"] in todo_set),
+                                   len(todo), getattr(executor, "workers", 1), batch_size)
+                for rows in executor.map_unordered(execute_batch, batches):
+                    for row in rows:
+                        store.append(row)
+                        bar.update(row)
+                        batches.observe(row)
+                        ran += 1
+                        if isinstance(row.get("cpu_s"), float) and math.isfinite(row["cpu_s"]):
+                            own_cpu += row["cpu_s"]
             except KeyboardInterrupt as exc:      # Ctrl-C, or SIGTERM/SIGHUP (scenarios.cli)
                 interrupted = True
                 stopped_by = type(exc).__name__ if type(exc) is not KeyboardInterrupt else "SIGINT"

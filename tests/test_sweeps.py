@@ -361,3 +361,54 @@ def test_a_module_in_the_working_folder_does_not_break_the_pool(tmp_path):
                            "--no-figures"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-500:]
     assert len(_rows_by_id(tmp_path / "out" / "runs.csv")) == 2
+
+
+def test_batches_hold_a_failing_run_as_its_own_row_and_give_the_rows_of_single_runs(tmp_path):
+    """Runs sent to the workers in batches (issue 18): every run still gets its own row, a
+    failed run inside a batch does not take its neighbours with it, and the rows equal those of
+    one run per submission."""
+    sweep = sweeps.Sweep.from_spec({
+        "name": "batched", "seed": 5, "base": _short_base(),
+        "runs": [{"bridge.damping_ratio": 0.02}, {"bridge.damping_ratio": 1.5},
+                 {"bridge.damping_ratio": 0.01}, {"bridge.damping_ratio": 0.03},
+                 {"bridge.damping_ratio": 0.04}]})
+    single = sweeps.run_sweep(sweep, tmp_path / "one", sweeps.SerialExecutor(), progress=False,
+                              batch_size=1)
+    batched = sweeps.run_sweep(sweep, tmp_path / "three", sweeps.ProcessExecutor(2),
+                               progress=False, batch_size=3)
+    assert batched.ran == single.ran == 5 and batched.failed == single.failed == 1
+    assert _comparable(_rows_by_id(batched.path)) == _comparable(_rows_by_id(single.path))
+    bad = [r for r in batched.rows if r["status"] != "ok"]
+    assert len(bad) == 1 and "damping_ratio" in bad[0]["error"]
+    with pytest.raises(ValueError, match="batch_size"):
+        sweeps.run_sweep(sweep, tmp_path / "x", sweeps.SerialExecutor(), progress=False,
+                         batch_size=0)
+
+
+def test_batch_sizes_follow_the_measured_run_time():
+    """One run per batch until a run's time is known; then about BATCH_TARGET_S of work, at most
+    MAX_BATCH runs and at most a fair share of what is left (the workers finish together)."""
+    batches = sweeps._Batches(range(10_000), 10_000, workers=2)
+    assert len(next(batches)) == 1
+    batches.observe({"wall_s": 0.002})               # 2 ms runs: the cap
+    assert len(next(batches)) == sweeps.MAX_BATCH
+    for _ in range(30):
+        batches.observe({"wall_s": 0.05})             # 50 ms runs: 0.5 s / 0.05 s
+    assert len(next(batches)) == round(sweeps.BATCH_TARGET_S / batches.run_s)
+    tail = sweeps._Batches(range(12), 12, workers=2)
+    tail.observe({"wall_s": 0.001})
+    sizes = [len(b) for b in tail]
+    assert sum(sizes) == 12 and max(sizes) <= 3 and sizes[-1] == 1
+
+
+def test_progress_line_reports_runs_per_second():
+    import io
+    stream = io.StringIO()
+    bar = sweeps.SweepProgress(4, stream=stream)
+    bar.start -= 2.0                                 # two seconds ago
+    for _ in range(4):
+        bar.update({"status": "ok"})
+    last = stream.getvalue().strip().splitlines()[-1]
+    assert "4/4" in last and "runs/s" in last
+    rate = float(last.split(" runs/s")[0].split()[-1])
+    assert 1.5 < rate < 2.5

@@ -31,6 +31,9 @@ def add_executor_arguments(p) -> None:
     g.add_argument("--memory-limit", type=float, metavar="GB",
                    help="refuse a run whose estimated memory exceeds this (default 4 GiB, or "
                         "VBI_MEMORY_LIMIT_GB); the run's row says how much it needed")
+    g.add_argument("--batch-size", type=int, metavar="N",
+                   help="runs per submission to a worker (default: sized to about 0.5 s of work "
+                        "from the runs' measured time, at most 64)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -52,8 +55,11 @@ def sweep_options(args) -> dict:
     from scenarios.validate import integer
     if args.max_runs is not None:
         integer(args.max_runs, "--max-runs", 0)
+    if args.batch_size is not None:
+        integer(args.batch_size, "--batch-size", 1, 100_000)
     return {"progress": not args.quiet, "retry_failed": args.retry_failed, "fresh": args.fresh,
-            "max_runs": args.max_runs, "memory_limit_bytes": memory_limit_bytes(args.memory_limit)}
+            "max_runs": args.max_runs, "memory_limit_bytes": memory_limit_bytes(args.memory_limit),
+            "batch_size": args.batch_size}
 
 
 def run_report(result) -> dict:
