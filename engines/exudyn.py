@@ -19,10 +19,15 @@ Model (docs/design.md, "Physics conventions" and "Facts about the libraries")
   ahead) and driven at constant speed by a ``CoordinateConstraint`` whose offset is v t; the sprung
   mass (``Node1D`` + ``Mass1D``) sits on a ``CoordinateSpringDamperExt`` whose ``offset`` and
   ``velocityOffset`` carry the roughness, f_s = k (u_v - y_w - R(x)) + c (du_v/dt - dy_w/dt -
-  v R'(x)). A ``PreStepUserFunction`` sets the three offsets once per step, at the step's end
-  time t_(n+1), where generalized-alpha satisfies the equations of motion: the same record (to
-  Newton's tolerance) as a ``springForceUserFunction`` and an ``offsetUserFunction``, without a
-  Python call in every Newton iteration. Because the wheel slides on the deformed deck, dy_w/dt
+  v R'(x)). The spring's force and the drive's offset are Exudyn *symbolic* user functions
+  (expression trees evaluated in C++: no Python runs during the solve) of the time t of each
+  evaluation, the step's end t_(n+1) where generalized-alpha satisfies the equations of motion:
+  R and v R' under the wheel are read from tables at step round(t / h) (balanced trees of
+  ``IfThenElse``, since Exudyn's symbolic vectors take only integer indices), the drive is v t
+  (constant speed) or a table. Measured on the paper's case (issue 18): the same record as the
+  earlier Python ``PreStepUserFunction`` that set the offsets once per step (2e-8 relative RMS;
+  it took 7 % of the solve), and about as fast: the solve itself (ANCF residuals about half,
+  constraint reactions and sparse solves a seventh each) is Exudyn's C++. Because the wheel slides on the deformed deck, dy_w/dt
   contains the convective term v du_b/dx exactly (the default physics). The weight -m g acts on
   the wheel, so the body coordinate is u_v measured from static equilibrium and the force that
   the wheel passes to the road is the paper's F = -m g + f_s.
@@ -376,22 +381,12 @@ class ExudynEngine(Engine):
                 stiffness=contact.stiffness_N_m, damping=contact.damping_N_s_m,
                 offset=float(R[0, k]), velocityOffset=float(vRp[0, k]))))
             wheels.append(wheel)
-        inv_h = 1.0 / h
-        set_parameter = mbs.SetObjectParameter
-        spring_columns = list(enumerate(springs))
-        drive_columns = list(enumerate(drives))
-
-        def prestep(mbs_, t):
-            # t is the end of the step, where generalized-alpha satisfies the equations of motion
-            i = min(max(int(round(t * inv_h)), 0), n_steps)
-            for k, drive in drive_columns:        # each wheel's x from its own start
-                set_parameter(drive, "offset", travel[i, k])
-            for k, spring in spring_columns:
-                set_parameter(spring, "offset", R[i, k])
-                set_parameter(spring, "velocityOffset", vRp[i, k])
-            return True
-
-        mbs.SetPreStepUserFunction(prestep)
+        # the road under each wheel and its drive, as symbolic user functions (Exudyn evaluates
+        # their expression trees in C++, no Python call per step or Newton iteration): at the
+        # time t of an evaluation, the step end t_(n+1) where generalized-alpha satisfies the
+        # equations of motion, the tables' entry n + 1 = round(t / h)
+        model_functions = _symbolic_road(mbs, h, n_steps, springs, drives, R, vRp,
+                                         None if problem.uniform_motion else travel, vk[0])
 
         # sensors, stored in memory at every step
         def sensor(item, **kw):
@@ -419,6 +414,7 @@ class ExudynEngine(Engine):
         mbs.Assemble()
 
         model = _Model()
+        model.symbolic = model_functions      # the expression trees live as long as the model
         model.system_container = sc_
         model.mbs = mbs
         model.sensors = sensors
@@ -656,6 +652,69 @@ def _add_supports(mbs, bridge, nodes, beta: float, rigid: bool) -> list:
                                                         stiffness=float(stiffness),
                                                         damping=beta * float(stiffness)))
     return held
+
+
+def _symbolic_road(mbs, h: float, n_steps: int, springs, drives, R, vRp, travel, speeds) -> list:
+    """Give each wheel's spring-damper its road and each drive its travel as Exudyn symbolic user
+    functions of time (expression trees evaluated in C++, so no Python runs per step or Newton
+    iteration): f_k = k (u - y_w - R_k) + c (u' - y_w' - v R'_k) and x_k - x_k(0) = travel_k,
+    each read from its table at step n = round(t / h), clipped to the pass (``travel`` None: the
+    constant speeds ``speeds``, x_k - x_k(0) = v_k t).
+
+    Exudyn's symbolic vectors take only integer indices, so a table is a balanced tree of
+    ``IfThenElse`` nodes on n, which Exudyn evaluates along one path (log2 of the steps
+    comparisons, 0.5 us a lookup). The symbolic recording is switched on while the trees are
+    built. Returns the functions, which must stay alive as long as the system."""
+    from exudyn.advancedUtilities import CreateSymbolicUserFunction
+    esym = exu.symbolic
+    inv_h = 1.0 / h
+
+    def spring_force(tables):               # (Exudyn checks the signature argument by argument)
+        def force(mbs, t, itemNumber, displacement, velocity, stiffness, damping, offset,
+                  velocityOffset, dynamicFrictionForce, staticFrictionOffsetForce,
+                  exponentialDecayStatic, viscousFrictionFactor, frictionProportionalZone):
+            n = _step_index(esym, t, inv_h, n_steps)
+            road, rate = (_lookup(esym, table, n) for table in tables)
+            return stiffness * (displacement - road) + damping * (velocity - rate)
+        return force
+
+    def drive_offset(table, speed):
+        def offset(mbs, t, itemNumber, lOffset):
+            if table is None:
+                return speed * t
+            return _lookup(esym, table, _step_index(esym, t, inv_h, n_steps))
+        return offset
+
+    out = []
+    for k, spring in enumerate(springs):
+        fn = CreateSymbolicUserFunction(mbs, spring_force((R[:, k], vRp[:, k])),
+                                        "springForceUserFunction", spring)
+        mbs.SetObjectParameter(spring, "springForceUserFunction", fn)
+        out.append(fn)
+    for k, drive in enumerate(drives):
+        fn = CreateSymbolicUserFunction(mbs, drive_offset(None if travel is None else travel[:, k],
+                                                          float(speeds[k])),
+                                        "offsetUserFunction", drive)
+        mbs.SetObjectParameter(drive, "offsetUserFunction", fn)
+        out.append(fn)
+    return out
+
+
+def _step_index(esym, t, inv_h: float, n_steps: int):
+    """The symbolic step number round(t / h), clipped to [0, n_steps]."""
+    return esym.min(esym.max(esym.round(t * inv_h), 0.0), float(n_steps))
+
+
+def _lookup(esym, values, n):
+    """values[n] for a symbolic integer n: a balanced tree of IfThenElse nodes."""
+    values = [float(v) for v in values]
+
+    def tree(lo, hi):
+        if hi - lo == 1:
+            return esym.Real(values[lo])
+        mid = (lo + hi) // 2
+        return esym.IfThenElse(n < mid, tree(lo, mid), tree(mid, hi))
+    return tree(0, len(values))
 
 
 def _matrix_container(matrix) -> "exu.MatrixContainer":

@@ -350,3 +350,34 @@ def test_bridges_and_traffic_agree_with_the_reference(case):
     assert rel_rms(rec.acc, ref.acc) < 1e-3
     for key in [k for k in ref.truth if k.startswith("span_mid_disp/")]:
         assert rel_rms(rec.truth[key], ref.truth[key]) < 1e-3, key
+
+
+def test_no_python_runs_inside_the_solver():
+    """Issue 18: the road under the wheels and their drive are symbolic user functions, so the
+    solver calls no Python function during a pass (a Python PreStepUserFunction was called
+    every step); the record still follows the reference."""
+    calls, inside = [], []
+
+    def count(frame, event, arg):          # Python calls made from inside Exudyn's C++ solver
+        if event == "c_call" and getattr(arg, "__name__", "") == "SolveSystem":
+            inside.append(True)
+        elif event in ("c_return", "c_exception") and getattr(arg, "__name__", "") == "SolveSystem":
+            inside.pop()
+        elif event == "call" and inside:
+            calls.append(frame.f_code.co_name)
+
+    def solve(mbs, settings):
+        sys.setprofile(count)
+        try:
+            return solve_dynamic(mbs, settings)
+        finally:
+            sys.setprofile(None)
+
+    solve_dynamic = ExudynEngine._run_solver
+    eng = ExudynEngine(extrapolate=False)
+    eng._run_solver = solve
+    sc = dataclasses.replace(_scenario("paper-C"), approach_length_m=2.0, departure_length_m=1.0)
+    rec = eng.simulate(sc, 0)
+    assert rec.t.size > 2000 and calls == []
+    ref = engines.get("reference").simulate(sc, 0)
+    assert rel_rms(rec.acc, ref.acc) < 1e-3
