@@ -47,6 +47,11 @@ Model (docs/design.md, "Physics conventions" and "Facts about the libraries")
   instead of the impulse it is 2e-4 off, yet the double-pass estimate, which amplifies
   pass-to-pass differences by about 1 / (lambda - 1), still moved err2 by 0.5 percentage points;
   with the impulse it is 8e-5 and 0.002 points.
+* The loop over the steps (the coupling above, the explicit forces, ``mj_step``) is one
+  numba-compiled function that calls MuJoCo's C ``mj_step`` itself (``engines/mujoco_kernel.py``):
+  no Python runs per step (issue 18; the Python loop cost about 100 us a step on top of
+  ``mj_step``'s 60-90 us, and gave the same records to 1e-15). MuJoCo's bad-state warnings are
+  checked after the pass, the state's finiteness and energy at every sample as before.
 * Interpolation of the rod between its vertices: a C1 cubic (Hermite with central-difference
   vertex slopes, odd reflection at the pinned supports), so that the convective term v du_b/dx
   is continuous; ``interpolation="linear"`` is the piecewise-linear alternative.
@@ -70,6 +75,7 @@ import math
 import numpy as np
 
 from .base import Engine, EngineError, Record, versions_of
+from .mujoco_kernel import ENERGY, NON_FINITE, RUNAWAY, couple, mj_step_function
 from .problem import GRAVITY, rayleigh_coefficients
 
 try:
@@ -355,6 +361,9 @@ class MujocoEngine(Engine):
         self.beam_rate_hz = beam_rate_hz
         self._rods: dict = {}
         self._models: dict = {}
+        self._mj_step = mj_step_function()
+        self._warn_codes = [(name, int(getattr(mujoco.mjtWarning, name)))
+                            for name in _BAD_STATE_WARNINGS]
 
     def versions(self) -> dict:
         return versions_of("mujoco", "numpy")
@@ -549,7 +558,7 @@ class MujocoEngine(Engine):
         AtK, AtC = A.T * kc, A.T * cc                              # (n, nc)
         gravity_comp = np.diag(Mv) * veh.gravity_vector * g        # MuJoCo's gravity on the slides
 
-        qpos, qvel, qfrc = data.qpos, data.qvel, data.qfrc_applied
+        qpos, qvel = data.qpos, data.qvel
         qpos[iv] = problem.static_state()     # static equilibrium over R(x0), at rest
         qvel[iv] = 0.0
         mujoco.mj_forward(model, data)
@@ -563,85 +572,40 @@ class MujocoEngine(Engine):
         Wc, Fo, Wb = (np.zeros((n_rec, nc)) for _ in range(3))
         mid = np.zeros((n_rec, idx_mid.shape[0]))
         beam_t = t[::beam_every]
-        beam_disp = np.zeros((beam_t.size, rod.n_segments + 1))
-        work = 0.0                            # work of the contact forces on the bridge [J]
-        energy_ratio = 0.0                    # max of bridge energy / work (< 1: no energy made)
-        prev = []                             # (idx, weights, F, u_b) of the last step's loads
-        # the bridge's velocities at t_n: extrapolated from its two last step velocities
-        vprev = qvel.copy()
-        warn_codes = [(name, int(getattr(mujoco.mjtWarning, name))) for name in _BAD_STATE_WARNINGS]
-        b_new, b_old = 1.0, 0.0
-        wb = np.zeros(nc)
-        wbd = np.zeros(nc)
-        for n in range(n_steps + 1):
-            u, v_in = qpos[iv].copy(), qvel[iv].copy()
-            for k in range(nc):
-                if on[n, k]:
-                    ii, ww, dd = idx[n, k], wn[n, k], wdn[n, k]
-                    zq = qpos[ii]
-                    zv = b_new * qvel[ii] - b_old * vprev[ii]
-                    wb[k] = ww @ zq
-                    wbd[k] = ww @ zv + V[n, k] * (dd @ zq)
-                else:
-                    wb[k] = wbd[k] = 0.0
-            ta = tau[n]
-            v_out = solve_out[ta] @ (keep_in[ta] @ v_in - ta * (Kt @ u) + AtK @ (ta * (wb + r_mean[n]))
-                                     + AtC @ (r_rise[n] + ta * wbd))
-            ud = v_in if n == 0 else 0.5 * (v_in + v_out)
-            w = wb + R[n]
-            wd = wbd + V[n] * Rp[n]
-            f_point = kc * (A @ u - w) + cc * (A @ ud - wd)   # the contacts' forces at t_n
-            for k in range(len(prev)):       # power of the last step's loads over the step
-                pi, pw, pF, pu = prev[k]
-                work += pF * (pw @ qpos[pi] - pu)
-            if n % sub == 0:
-                j = n // sub
-                U[j], Ud[j], Wc[j], Fo[j], Wb[j] = u, ud, w, f_point - W, wb
-                Udd[j] = M_inv @ (-veh.stiffness @ u - veh.damping @ ud - A.T @ f_point)
-                mid[j] = np.einsum("km,km->k", n_mid, qpos[idx_mid])
-                zb = qpos[:nb]
-                energy = 0.5 * (Mb @ (qvel[:nb] ** 2)) + 0.5 * (zb @ Kb @ zb)
-                if not (math.isfinite(energy) and np.all(np.isfinite(u)) and np.all(np.isfinite(v_out))):
-                    raise EngineError(f"mujoco: non-finite state at t = {t[n]:.4f} s "
-                                      f"(the simulation went unstable; reduce solver_step_s)")
-                if work > 1e-3 * e_scale:
-                    energy_ratio = max(energy_ratio, energy / work)
-                if energy > 1.5 * max(work, 0.0) + 1e-3 * e_scale:
-                    raise EngineError(f"mujoco: energy blow-up at t = {t[n]:.4f} s: the bridge holds "
-                                      f"{energy:.3g} J but the wheels did {work:.3g} J of work on it "
-                                      f"(unstable; reduce solver_step_s)")
-                if np.max(np.abs(A @ u - w)) > 1e3 * r_scale:
-                    raise EngineError(f"mujoco: the vehicle ran away at t = {t[n]:.4f} s "
-                                      f"(|a.u - w| = {np.max(np.abs(A @ u - w)):.3g} m; unstable, "
-                                      f"reduce solver_step_s)")
-            if n % beam_every == 0:
-                beam_disp[n // beam_every] = rod.vertex_displacements(qpos[:nb])
-            if n == n_steps:
-                break
-            # the mean force of each contact over the step (its impulse / h), and on the body
-            # the change of momentum that the springs and dampers make
-            f_mean = (kc * (ta * (A @ u - wb - r_mean[n])) + cc * (ta * (A @ (0.5 * (v_in + v_out)))
-                                                                   - r_rise[n] - ta * wbd)) / h
-            qfrc[:] = 0.0
-            qfrc[iv] = Mv @ (v_out - v_in) / h + gravity_comp   # gravity is in the model
-            prev = []
-            for k in range(nc):
-                if on[n, k]:
-                    F = f_mean[k] - W[k]      # the wheel's force on the deck
-                    np.add.at(qfrc, idx[n, k], wn[n, k] * F)
-                    prev.append((idx[n, k], wn[n, k], F, wb[k]))
-            qfrc[:nb] -= damping @ qvel[:nb]  # a M and the discrete integrator's excess h K
-            for dof, k in springs:           # the elastic bearings
-                qfrc[dof] -= k * qpos[dof]
-            if damaged:                      # the stiffness the damage took away
-                qfrc[:nb] += rod.damage_stiffness @ qpos[:nb]
-            vprev[:] = qvel
-            b_new, b_old = (2.0, 1.0) if n == 0 else (1.5, 0.5)
-            mujoco.mj_step(model, data)
-            for name, code in warn_codes:
-                if data.warning[code].number:
-                    raise EngineError(f"mujoco: {name} at t = {data.time:.4f} s (the simulation "
-                                      f"went unstable; reduce solver_step_s)")
+        beam_q = np.zeros((beam_t.size, nb))
+        diag = np.zeros(6)
+        warnings_before = [data.warning[code].number for _, code in self._warn_codes]
+        # the whole pass in one compiled loop that calls mj_step itself (engines.mujoco_kernel)
+        f64 = lambda a: np.ascontiguousarray(a, dtype=float)       # noqa: E731
+        couple(self._mj_step, model._address, data._address, n_steps, sub, beam_every, nb,
+               np.ascontiguousarray(iv, dtype=np.int64), h, np.ascontiguousarray(on),
+               np.ascontiguousarray(idx, dtype=np.int64), f64(wn), f64(wdn), f64(V), f64(R),
+               f64(Rp), f64(tau), f64(r_rise), f64(r_mean), f64(solve_out[h]), f64(keep_in[h]),
+               f64(solve_out[0.5 * h]), f64(keep_in[0.5 * h]), f64(Kt), f64(M_inv), f64(Mv),
+               f64(veh.stiffness), f64(veh.damping), f64(A), f64(AtK), f64(AtC), f64(kc), f64(cc),
+               f64(W), f64(gravity_comp), f64(damping),
+               np.array([d for d, _ in springs], dtype=np.int64),
+               np.array([k for _, k in springs], dtype=float), damaged, f64(rod.damage_stiffness),
+               f64(Kb), f64(Mb), float(e_scale), float(r_scale),
+               np.ascontiguousarray(idx_mid, dtype=np.int64), f64(n_mid),
+               data.qpos, data.qvel, data.qfrc_applied, np.zeros(model.nv),
+               U, Ud, Udd, Wc, Fo, Wb, mid, beam_q, diag)
+        energy_ratio, status, at = float(diag[0]), int(diag[1]), int(diag[2])
+        if status == NON_FINITE:
+            raise EngineError(f"mujoco: non-finite state at t = {t[at]:.4f} s "
+                              f"(the simulation went unstable; reduce solver_step_s)")
+        if status == ENERGY:
+            raise EngineError(f"mujoco: energy blow-up at t = {t[at]:.4f} s: the bridge holds "
+                              f"{diag[3]:.3g} J but the wheels did {diag[4]:.3g} J of work on it "
+                              f"(unstable; reduce solver_step_s)")
+        if status == RUNAWAY:
+            raise EngineError(f"mujoco: the vehicle ran away at t = {t[at]:.4f} s "
+                              f"(|a.u - w| = {diag[5]:.3g} m; unstable, reduce solver_step_s)")
+        for (name, code), before in zip(self._warn_codes, warnings_before):
+            if data.warning[code].number > before:
+                raise EngineError(f"mujoco: {name} during the pass (the simulation went "
+                                  f"unstable; reduce solver_step_s)")
+        beam_disp = rod.vertex_displacements(beam_q)
 
         s_ = slice(0, None, sub)
         meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,

@@ -287,3 +287,31 @@ def test_a_rotational_support_spring_is_refused_by_name():
                              bridge=Bridge(support_rotational_N_m_rad=(1e9, 0.0)))
     with pytest.raises(engines.UnsupportedFeature, match="rotational support spring"):
         engines.get("mujoco").simulate(sc, 0)
+
+
+def test_the_coupling_loop_runs_no_python_per_step(mj, ref):
+    """Issue 18: the coupling step and mj_step run in one compiled loop, so the Python calls
+    of a pass do not grow with its steps (the earlier loop made a dozen numpy calls per step),
+    and the pass still follows the reference."""
+    import sys
+
+    def python_calls(departure_m):
+        sc = dataclasses.replace(scenarios.paper("C", seed=1), approach_length_m=2.0,
+                                 departure_length_m=departure_m)
+        mj.simulate(sc, 0)                    # compiled (and cached) first
+        calls = [0]
+
+        def count(frame, event, arg):
+            if event in ("call", "c_call"):
+                calls[0] += 1
+        sys.setprofile(count)
+        try:
+            rec = mj.simulate(sc, 0)
+        finally:
+            sys.setprofile(None)
+        return calls[0], rec, sc
+
+    short, _, _ = python_calls(1.0)
+    long, rec, sc = python_calls(11.0)        # 2000 steps more
+    assert abs(long - short) < 200
+    assert rel_rms(rec.acc, ref.simulate(sc, 0).acc) < 5e-3
