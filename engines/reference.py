@@ -232,30 +232,37 @@ class ReferenceEngine(Engine):
     # ------------------------------------------------------------------ time stepping
     def _solve(self, problem) -> Record:
         sub = problem.substeps(self.substeps)
+        plain = "Newmark average acceleration (trapezoidal, modal)"
         if not self.extrapolate:
-            return self._march(problem, sub, self._grid(problem, sub))
+            return self._record(problem, self._march(problem, sub, self._grid(problem, sub)), plain)
         grid = self._grid(problem, 2 * sub)
         fine = self._march(problem, 2 * sub, grid)
-        coarse = self._march(problem, sub, {key: (np.ascontiguousarray(val[::2])
-                                                  if key in ("x", "R", "vRp", "V", "row") else val)
-                                            for key, val in grid.items()})
-        if fine.truth["lift_off"].any() or coarse.truth["lift_off"].any() or any(
-                fine.truth[f"lift_off/{c.name}"].any() for c in problem.vehicle.contacts):
-            fine.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
-            fine.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
-            return fine
+        if "coarse" not in grid:             # every other step (kept with the grid)
+            grid["coarse"] = {key: (np.ascontiguousarray(val[::2])
+                                    if key in ("x", "R", "vRp", "V", "row") else val)
+                              for key, val in grid.items()}
+        coarse = self._march(problem, sub, grid["coarse"])
+        if fine["lift_off"].any() or coarse["lift_off"].any():
+            rec = self._record(problem, fine, plain)
+            rec.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
+            rec.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
+            return rec
         # Newmark's average-acceleration rule is symmetric: its global error expands in even
-        # powers of h, so (4 y_{h/2} - y_h) / 3 removes the h^2 term (Richardson).
-        for name, val in fine.channels.items():
-            fine.channels[name] = (4.0 * val - coarse.channels[name]) / 3.0
-        fine.acc = fine.channels[fine.meta["primary_sensor"]]
-        for key, val in fine.truth.items():
-            if key not in ("beam_x", "beam_t") and not key.startswith("lift_off"):
-                fine.truth[key] = (4.0 * val - coarse.truth[key]) / 3.0
-        fine.meta["extrapolated"] = True
-        fine.meta["solver_step_s"] = coarse.meta["solver_step_s"]
-        fine.meta["integrator"] += f", Richardson-extrapolated from steps h and h/2 (h = {coarse.meta['solver_step_s']:.3g} s)"
-        return fine
+        # powers of h, so (4 y_{h/2} - y_h) / 3 removes the h^2 term (Richardson); every
+        # channel of the record is linear in these states, so they are combined before it is
+        # made. In place: the modal states (samples x all modes) are megabytes, and temporaries
+        # of them cost as much as the coarse march
+        states = dict(fine)
+        for key, val in fine.items():
+            if key not in ("lift_off", "contact_x", "h"):
+                val *= 4.0
+                val -= coarse[key]
+                val /= 3.0
+        states["h"] = coarse["h"]
+        rec = self._record(problem, states, plain + f", Richardson-extrapolated from steps h and "
+                                                   f"h/2 (h = {coarse['h']:.3g} s)")
+        rec.meta["extrapolated"] = True
+        return rec
 
     def _grid(self, problem, sub: int) -> dict:
         """Contact positions, roughness and the Hermite shape functions at every internal step.
@@ -312,8 +319,9 @@ class ReferenceEngine(Engine):
                                    np.ascontiguousarray(H[:, 1]))
         return self._steppers[key]
 
-    def _march(self, problem, sub: int, grid: dict) -> Record:
-        """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``."""
+    def _march(self, problem, sub: int, grid: dict) -> dict:
+        """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``: the states
+        at the samples (DOFs, contacts, modal displacements; :meth:`_record` makes the record)."""
         beam = self.model(problem)
         veh = problem.vehicle
         g = problem.gravity
@@ -381,16 +389,25 @@ class ReferenceEngine(Engine):
         if not (np.all(np.isfinite(U)) and np.all(np.isfinite(Udd)) and np.all(np.isfinite(Y))):
             bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.all(np.isfinite(Udd), axis=1))))
             raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
+        return {"u": U, "ud": Ud, "udd": Udd, "contact_disp": Wc, "contact_force": Fo,
+                "bridge_disp": Wb, "modal": Qs, "lift_off": Lo, "contact_x": x[::sub], "h": h}
+
+    def _record(self, problem, states: dict, integrator: str) -> Record:
+        """The record of one pass from the states at the samples (:meth:`_march`)."""
+        beam = self.model(problem)
+        phys = problem.physics
+        t_sensor = problem.sample_times()
+        Qs = states["modal"]
         phi_mid, phi_spans = beam.midspan_shapes
         beam_every = max(1, int(round(problem.sampling_rate_hz / self.beam_rate_hz)))
-        meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,
-                "integrator": "Newmark average acceleration (trapezoidal, modal)",
-                "n_elements": beam.n_elements,
+        meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": states["h"],
+                "integrator": integrator, "n_elements": beam.n_elements,
                 "physics": {"convective_term": phys.convective_term,
                             "interaction": phys.interaction, "contact": phys.contact}}
         return Record.from_states(
-            problem, t_sensor, u=U, ud=Ud, udd=Udd, contact_x=x[::sub], contact_disp=Wc,
-            bridge_disp=Wb, contact_force=Fo, lift_off=Lo,
-            midspan_disp=Qs @ phi_mid, span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x,
-            beam_t=t_sensor[::beam_every], beam_disp=beam.nodal_displacements(Qs[::beam_every]),
-            meta=meta)
+            problem, t_sensor, u=states["u"], ud=states["ud"], udd=states["udd"],
+            contact_x=states["contact_x"], contact_disp=states["contact_disp"],
+            bridge_disp=states["bridge_disp"], contact_force=states["contact_force"],
+            lift_off=states["lift_off"], midspan_disp=Qs @ phi_mid,
+            span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x, beam_t=t_sensor[::beam_every],
+            beam_disp=beam.nodal_displacements(Qs[::beam_every]), meta=meta)

@@ -223,3 +223,33 @@ def test_compiled_march_equals_a_plain_nodal_newmark_solve():
         z, zd = zt + h * h / 4 * zdd, zdt + h / 2 * zdd
         acc.append(zdd[nb])
     assert np.max(np.abs(rec.acc - np.array(acc))) < 1e-9 * np.max(np.abs(rec.acc))
+
+
+def test_richardson_record_is_the_combination_of_the_two_plain_runs():
+    """The extrapolated record is (4 y_{h/2} - y_h) / 3 of the plain runs at h/2 and h in every
+    channel and truth series (the engine combines the states before it builds the record, so
+    this checks that nothing derived from them, e.g. a sensor or the beam's displacement, is left
+    out of the combination), on a two-axle vehicle with four accelerometers. To 1e-10 of each
+    series' peak: the plain run at h evaluates the road on its own grid (chirp-z, rounding
+    ~1e-12 relative) where the extrapolation takes every other point of the h/2 grid; the
+    extrapolation's own correction is 1e-3 of the peak."""
+    from scenarios.vehicles import preset
+    base = scenarios.paper("C", seed=3)
+    sc = dataclasses.replace(base, vehicle=preset("vbi2d-two-axle"), approach_length_m=3.0,
+                             departure_length_m=1.0)
+    ext = ReferenceEngine().simulate(sc, 1)
+    fine = ReferenceEngine(substeps=2, extrapolate=False).simulate(sc, 1)
+    coarse = ReferenceEngine(substeps=1, extrapolate=False).simulate(sc, 1)
+    assert ext.meta["extrapolated"] is True and ext.meta["solver_step_s"] == coarse.meta["solver_step_s"]
+    assert len(ext.channels) >= 2
+    for name, val in ext.channels.items():
+        want = (4.0 * fine.channels[name] - coarse.channels[name]) / 3.0
+        assert np.allclose(val, want, rtol=0, atol=1e-10 * np.abs(want).max()), name
+    for key, val in ext.truth.items():
+        if key in ("beam_x", "beam_t") or key.startswith("lift_off") or key.startswith("contact_x"):
+            assert np.array_equal(val, fine.truth[key]), key
+            continue
+        want = (4.0 * fine.truth[key] - coarse.truth[key]) / 3.0
+        assert np.allclose(val, want, rtol=0, atol=1e-10 * max(np.abs(want).max(), 1e-300)), key
+    # and it differs from the fine run by an O(h^2) correction, not by nothing
+    assert not np.allclose(ext.acc, fine.acc, rtol=0, atol=1e-5 * np.abs(fine.acc).max())
