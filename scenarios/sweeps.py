@@ -961,8 +961,14 @@ def _init_worker(parent_pid: int) -> None:
 
 
 def _warm_up() -> int:
-    import engines.reference  # noqa: F401
+    """Import numpy, scipy and the suite in a worker and run one short pass of the paper's case
+    with its estimate, so that the compiled kernels are loaded from numba's cache (about a
+    second) and scipy.signal is imported before the sweep's clock starts."""
     import estimator  # noqa: F401
+    from .model import paper
+    sc = paper("C", seed=1, approach_length_m=1.0, departure_length_m=0.5)
+    records = [_engine("reference").simulate(sc, i) for i in range(len(sc.passes))]
+    _estimate_and_score(sc, records, {})
     return os.getpid()
 
 

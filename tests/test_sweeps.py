@@ -412,3 +412,18 @@ def test_progress_line_reports_runs_per_second():
     assert "4/4" in last and "runs/s" in last
     rate = float(last.split(" runs/s")[0].split()[-1])
     assert 1.5 < rate < 2.5
+
+
+def test_worker_warm_up_loads_the_compiled_kernels_before_the_clock():
+    """A pool or cluster worker's warm-up (run before a sweep's wall time starts) leaves the
+    reference engine's compiled march loaded (from numba's cache, or compiled) and scipy.signal
+    imported, so that the first runs do not pay for them. In a fresh process: this one may have
+    compiled the kernels already."""
+    code = ("import sys; from scenarios import sweeps; from engines import reference_kernel as k; "
+            "assert not k.march.signatures; pid = sweeps._warm_up(); "
+            "print(len(k.march.signatures), 'scipy.signal' in sys.modules, pid)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    assert out.returncode == 0, out.stderr
+    n_signatures, signal_imported, pid = out.stdout.split()
+    assert int(n_signatures) >= 1 and signal_imported == "True" and int(pid) > 0
