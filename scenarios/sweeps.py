@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import csv
 import dataclasses
 import hashlib
@@ -48,7 +49,7 @@ from . import conditions as _conditions
 
 __all__ = ["Sweep", "PARAMETERS", "run_sweep", "SweepResult", "execute_task", "execute_batch",
            "build_scenario",
-           "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor",
+           "derive_seed", "ResultStore", "SerialExecutor", "ProcessExecutor", "task_function",
            "DaskExecutor", "make_executor", "SweepProgress", "group_summary", "load_spec",
            "EXAMPLE_TOML", "parent_rss_mb"]
 
@@ -62,7 +63,8 @@ SECTIONS = ("bridge", "vehicle", "sensor", "physics")
 ROUGHNESS_FIELDS = ("n_waves", "n_lower", "n_upper", "n_ref", "waviness", "gd_n0")
 #: Estimator options: "estimator.initial_state", ... (also the sweep's [estimator] table).
 ESTIMATOR_OPTIONS = {
-    "name": "paper",                # the estimator: "paper" (eqs. 26-28) or "robust"
+    "name": "paper",                # the estimator: "paper" (eqs. 26-28), "robust", or a member
+                                    # of estimator.registry ("tikhonov", "kalman", ...)
     "integration_order": None,      # None: the estimator's default
     "initial_state": "known",       # "known": the true u, du/dt at the record's start; "zero"
     "record_start": "approach",     # "approach": x0 = -approach length; "bridge": wheel at x = 0
@@ -265,6 +267,12 @@ class Sweep:
         Default estimator options (:data:`ESTIMATOR_OPTIONS`); ``estimator.*`` parameters override.
     seed_keys : tuple of str, optional
         The parameters each run's seed derives from (default: all but engine and estimator.*).
+    task : str, optional
+        Another run function than :func:`execute_task`, as ``"scenarios.<module>:<function>"``
+        (plain data, so workers import it); the module's ``TASK_PARAMETERS`` names the extra
+        parameters it reads (e.g. ``scenarios.benchmark``: one simulation, every estimator).
+    outputs : tuple of str
+        The extra columns the task's rows carry (after the standard ones).
     """
 
     name: str
@@ -274,6 +282,8 @@ class Sweep:
     engine: str = "reference"
     estimator: dict = dataclasses.field(default_factory=dict)
     seed_keys: tuple | None = None
+    task: str = ""
+    outputs: tuple = ()
 
     def __post_init__(self):
         from .validate import integer
@@ -286,7 +296,9 @@ class Sweep:
             raise ValueError("a sweep needs at least one run")
         object.__setattr__(self, "seed", integer(self.seed, "sweep seed", -2**63, 2**63 - 1))
         _check_engines(self)
-        bad = sorted({k for r in self.runs for k in r if not _known_parameter(k) or
+        extra = getattr(_task_module(self.task), "TASK_PARAMETERS", ()) if self.task else ()
+        object.__setattr__(self, "outputs", tuple(str(c) for c in self.outputs))
+        bad = sorted({k for r in self.runs for k in r if not (_known_parameter(k) or k in extra) or
                       (k in RESERVED and k != "engine")})
         if bad:
             raise ValueError(f"unknown sweep parameters {bad}; use tags {list(TAG_KEYS)}, "
@@ -389,13 +401,16 @@ class Sweep:
 
     def columns(self) -> list:
         """The results file's columns."""
-        return list(_HEAD) + self.param_names() + list(METRICS) + list(TIMING)
+        return list(_HEAD) + self.param_names() + list(METRICS) + list(TIMING) + list(self.outputs)
 
     def to_spec(self) -> dict:
         """Plain data that :class:`Sweep` (not ``from_spec``) rebuilds; saved as sweep.json."""
-        return {"name": self.name, "seed": self.seed, "engine": self.engine,
+        spec = {"name": self.name, "seed": self.seed, "engine": self.engine,
                 "estimator": dict(self.estimator), "seed_keys": None if self.seed_keys is None
                 else list(self.seed_keys), "base": self.base, "runs": [dict(r) for r in self.runs]}
+        if self.task:                    # only then: the digests of plain sweeps stay as they were
+            spec.update({"task": self.task, "outputs": list(self.outputs)})
+        return spec
 
     def digest(self) -> str:
         """Hash of the sweep's definition (the name aside): guards a results folder on resume."""
@@ -549,11 +564,28 @@ def _read_with_sensor(sc, records) -> list:
     return [apply_to_record(r, sc.sensor, i) for i, r in enumerate(records)]
 
 
+def _task_module(task: str):
+    """The module of a sweep's ``task`` ("scenarios.<module>:<function>")."""
+    import importlib
+    module, _, func = str(task).partition(":")
+    if not (module.startswith("scenarios.") and func.isidentifier()):
+        raise ValueError(f"a sweep's task must be 'scenarios.<module>:<function>'; got {task!r}")
+    return importlib.import_module(module)
+
+
+def task_function(task: str = ""):
+    """The run function of a sweep's ``task`` (default :func:`execute_task`)."""
+    if not task:
+        return execute_task
+    return getattr(_task_module(task), task.partition(":")[2])
+
+
 def _estimate_and_score(sc, records, options: dict):
     """The run's estimate and metrics through the one pipeline (``scenarios.runs.evaluate``):
     ``options["name"]`` picks the estimator; the paper's takes the sweep's options (and assumes
-    the first pass's speed for both: a speed mismatch it does not know of)."""
-    from .runs import evaluate
+    the first pass's speed for both: a speed mismatch it does not know of); the others
+    (``scenarios.runs.estimator_names``) take none of them."""
+    from .runs import estimator_names, evaluate
 
     options = dict(options)
     name = options.pop("name", "paper") or "paper"
@@ -561,9 +593,10 @@ def _estimate_and_score(sc, records, options: dict):
         options["require_equal_speeds"] = False
         options = {k: v for k, v in options.items() if v is not None or k != "integration_order"}
         return evaluate(sc, records, "paper", **options)
-    if name == "robust":                     # the paper estimator's options do not apply
-        return evaluate(sc, records, "robust")
-    raise ValueError(f"estimator.name must be 'paper' or 'robust'; got {name!r}")
+    names = estimator_names()
+    if name in names:                        # the paper estimator's options do not apply
+        return evaluate(sc, records, name)
+    raise ValueError(f"estimator.name must be one of {', '.join(names)}; got {name!r}")
 
 
 _ENGINES: dict = {}
@@ -645,16 +678,18 @@ def execute_task(task: dict) -> dict:
     return row
 
 
-def execute_batch(tasks: list) -> list:
+def execute_batch(tasks: list, task: str = "") -> list:
     """Run several tasks one after the other in this worker and return their rows, one per
-    task (each as :func:`execute_task` makes it: a failed run is that run's row).
+    task (each as the sweep's run function makes it, :func:`task_function` of ``task``, by
+    default :func:`execute_task`: a failed run is that run's row).
 
     A sweep sends its runs to the workers in batches (:class:`_Batches`) so that a run of a
     few milliseconds does not pay a submission's scheduling and pickling each; the worker's
     caches (the engine instance and its bridge models, the roughness transform plans) serve
     the whole batch.
     """
-    return [execute_task(task) for task in tasks]
+    run = task_function(task)
+    return [run(t) for t in tasks]
 
 
 #: A batch of runs aims at this much work in a worker [s] (so scheduling costs a per cent or
@@ -1322,6 +1357,7 @@ def _typed_rows(sweep: Sweep, raw: list[dict]) -> list[dict]:
             except ValueError:
                 row[k] = math.nan
         row["worker"] = r["worker"]
+        row.update({k: r.get(k, "") for k in sweep.outputs})    # as read (the task's columns)
         out.append(row)
     return out
 
@@ -1449,7 +1485,8 @@ def _run_sweep_locked(sweep, out, executor, *, progress, retry_failed, fresh, ma
                 batches = _Batches(({**t, "memory_limit_bytes": memory_limit_bytes}
                                     for t in sweep.tasks() if t["run_id"] in todo_set),
                                    len(todo), getattr(executor, "workers", 1), batch_size)
-                for rows in executor.map_unordered(execute_batch, batches):
+                run_batch = functools.partial(execute_batch, task=sweep.task)
+                for rows in executor.map_unordered(run_batch, batches):
                     for row in rows:
                         store.append(row)
                         bar.update(row)

@@ -65,9 +65,10 @@ def test_combined_contact_response_weighs_channels_by_their_noise(noisy_pass):
         before = _band_noise(clean.x, noisy_plain[:, k], plain[:, k], rough)
         after = _band_noise(clean.x, comb.w[:, k], plain[:, k], rough)
         assert after < before / 3, (name, k, before, after)
-    body = comb.channels.index(model.primary)
-    true_std = np.std(noisy.channels[model.primary] - clean.channels[model.primary])
-    assert comb.noise_std[body] == pytest.approx(true_std, rel=0.2)
+    # the noise of every channel from the residual's cross-spectra (Whittle), the axles' too
+    for i, c in enumerate(comb.channels):
+        true_std = np.std(noisy.channels[c] - clean.channels[c])
+        assert comb.noise_std[i] == pytest.approx(true_std, rel=0.1 if c == model.primary else 0.35), c
 
 
 def test_contact_forces_from_the_rigid_body_balance(noisy_pass):
@@ -134,3 +135,28 @@ def test_bridge_modes_validate():
     from estimator import RobustEstimator
     with pytest.raises(ValueError, match="not the span"):
         RobustEstimator(5e4, 5e3, 25.0, modes=BridgeModes.sine(30.0))
+
+
+@pytest.mark.parametrize("conds,noise,warned", [
+    ({"traffic_mass_ratio": 2.0, "traffic_in_passes": [2]}, 1.0, True),   # one pass only: seen
+    ({}, 1.0, False),                                                      # noise alone: not
+    ({"traffic_mass_ratio": 2.0}, 0.0, False),  # the same in every pass: no residual (blind)
+])
+def test_residual_tells_a_disturbance_that_differs_between_passes(conds, noise, warned):
+    from estimator.robust import residual_warning
+    sc = conditions.apply(dataclasses.replace(
+        scenarios.paper("C", seed=1), sensor=scenarios.Sensor(noise_percent_rms=noise, seed=1)), conds)
+    records = scenarios.run(sc, estimator=None).records
+    est, _, metrics = scenarios.runs.evaluate(sc, records, "robust")
+    assert (residual_warning(est) is not None) == warned, est.diagnostics["residual"]
+    assert metrics["residual_warning"] == warned
+
+
+def test_traffic_in_passes_is_validated():
+    sc = scenarios.paper("C", seed=1)
+    with pytest.raises(ValueError, match=r"traffic_in_passes must be 'all', a pass number or a list of them in \[1, 2\]"):
+        conditions.apply(sc, {"traffic_mass_ratio": 1.0, "traffic_in_passes": [3]})
+    with pytest.raises(ValueError, match="need traffic_mass_ratio"):
+        conditions.apply(sc, {"traffic_in_passes": [1]})
+    two = conditions.apply(sc, {"traffic_mass_ratio": 1.0, "traffic_in_passes": [2]})
+    assert not two.passes[0].traffic and len(two.passes[1].traffic) == 1
