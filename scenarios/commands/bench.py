@@ -177,15 +177,17 @@ def _cold_start(name: str, tmp: str) -> dict:
 def _sweep_rows(n_runs: int, workers: int, tmp: str) -> list:
     """A sweep of the paper's case (8 ISO classes x seeds, the reference engine, the paper's
     estimator) on a process pool and on a Dask LocalCluster of ``workers`` each: both stay up
-    and take turns on quarters of the runs (each runs every run into its own folder), so a
-    change of the machine's load falls on both alike."""
+    and take turns on tenths of the runs (each runs every run into its own folder), so that a
+    change of the machine's load falls on both alike (quarters were too coarse on a shared
+    machine: one run measured Dask at 0.81 of the pool, the next at 1.31); ``other_cores`` is the
+    CPU that other processes used during each executor's turns."""
     from scenarios import sweeps
     per_class = max(1, -(-n_runs // 8))
     spec = {"name": "bench", "seed": 2024, "base": "paper",
             "seed_keys": ["roughness_class", "replicate"],
             "axes": {"roughness_class": list("ABCDEFGH"), "replicate": {"range": [0, per_class]}}}
     sweep = sweeps.Sweep.from_spec(spec)
-    block = max(1, -(-len(sweep) // 4))
+    block = max(1, -(-len(sweep) // 10))
     executors = {"process": sweeps.ProcessExecutor(workers),
                  "dask": sweeps.DaskExecutor(n_workers=workers)}
     acc = {k: {"ran": 0, "failed": 0, "wall": 0.0, "own": 0.0, "other": 0.0, "start": 0.0}
@@ -391,6 +393,7 @@ def run(args) -> int:
     print(format_table(rows, [("figure", "figure", ""), ("seconds", "wall [s]", ".4f"),
                               ("best_s", "best [s]", ".4f"), ("runs_per_s", "runs/s", ".1f"),
                               ("executor_start_s", "start-up [s]", ".1f"),
+                              ("other_cores", "others' cores", ".2f"),
                               ("ratio", "ratio", ".2f"), ("ratio_of", "ratio of", ""),
                               ("target_ratio", "target", "g"), ("target_s", "target [s]", "g"),
                               ("verdict", "verdict", "")]))
