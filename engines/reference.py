@@ -29,6 +29,7 @@ Model (docs/design.md, "Physics conventions")
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -154,6 +155,27 @@ class BeamModel:
         psi[~on] = 0.0
         return phi.reshape(shape + (-1,)), psi.reshape(shape + (-1,))
 
+    @functools.cached_property
+    def midspan_shapes(self):
+        """Mode-shape rows at the deck's middle (nm,) and at every span's middle (n_spans, nm)."""
+        return (self.shapes_at(np.array([0.5 * self.span]))[0][0],
+                self.shapes_at(self.bridge.span_midpoints_m)[0])
+
+    def shape_functions_at(self, x: np.ndarray):
+        """The element and the Hermite shape functions at deck positions ``x`` (1-D, in [0, span]).
+
+        Returns ``(elem, shp)``: ``elem`` (len(x),) int64 and ``shp`` (len(x), 8), the shape
+        functions N_1..N_4 and their x-derivatives, so that
+        ``phi(x) = shp[:, :4] @ modes[2 e : 2 e + 4]`` (and ``psi`` with ``shp[:, 4:]``), as in
+        :meth:`shapes_at` (the reference kernel evaluates them per step)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        nodes = self._node_x
+        e = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, self.n_elements - 1)
+        le = np.asarray(self.bridge.element_length_m)[e]
+        xi = np.clip((x - nodes[e]) / le, 0.0, 1.0)
+        n, dn = hermite_shape(xi, le[:, None])
+        return e.astype(np.int64), np.ascontiguousarray(np.hstack([n, dn]))
+
     def nodal_displacements(self, q: np.ndarray) -> np.ndarray:
         """Vertical nodal displacements [m] for modal states ``q`` (shape (..., n_modes))."""
         return q @ self.modes[0::2].T
@@ -188,6 +210,8 @@ class ReferenceEngine(Engine):
         self.extrapolate = bool(extrapolate)
         self.beam_rate_hz = beam_rate_hz
         self._models: dict = {}
+        self._steppers: dict = {}
+        self._last_grid = None
 
     def versions(self) -> dict:
         return versions_of("numpy", "scipy")
@@ -196,6 +220,9 @@ class ReferenceEngine(Engine):
         """The (cached) FE model of ``bridge`` (a ``scenarios.Bridge``, or a problem)."""
         key = getattr(bridge, "bridge_key", bridge)
         if key not in self._models:
+            if len(self._models) >= 32:          # bound the caches over long sweeps
+                self._models.clear()
+                self._steppers.clear()
             self._models[key] = BeamModel(getattr(bridge, "bridge", bridge))
         return self._models[key]
 
@@ -205,47 +232,96 @@ class ReferenceEngine(Engine):
     # ------------------------------------------------------------------ time stepping
     def _solve(self, problem) -> Record:
         sub = problem.substeps(self.substeps)
+        plain = "Newmark average acceleration (trapezoidal, modal)"
         if not self.extrapolate:
-            return self._march(problem, sub, self._grid(problem, sub))
+            return self._record(problem, self._march(problem, sub, self._grid(problem, sub)), plain)
         grid = self._grid(problem, 2 * sub)
         fine = self._march(problem, 2 * sub, grid)
-        coarse = self._march(problem, sub, {key: (val[::2] if key in ("x", "R", "Rp", "V", "row") else val)
-                                            for key, val in grid.items()})
-        if fine.truth["lift_off"].any() or coarse.truth["lift_off"].any() or any(
-                fine.truth[f"lift_off/{c.name}"].any() for c in problem.vehicle.contacts):
-            fine.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
-            fine.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
-            return fine
+        if "coarse" not in grid:             # every other step (kept with the grid)
+            grid["coarse"] = {key: (np.ascontiguousarray(val[::2])
+                                    if key in ("x", "R", "vRp", "V", "row") else val)
+                              for key, val in grid.items()}
+        coarse = self._march(problem, sub, grid["coarse"])
+        if fine["lift_off"].any() or coarse["lift_off"].any():
+            rec = self._record(problem, fine, plain)
+            rec.meta["extrapolated"] = False     # the h^2 expansion does not hold across impacts
+            rec.meta["note"] = "lift-off: Richardson extrapolation skipped, the fine run returned"
+            return rec
         # Newmark's average-acceleration rule is symmetric: its global error expands in even
-        # powers of h, so (4 y_{h/2} - y_h) / 3 removes the h^2 term (Richardson).
-        for name, val in fine.channels.items():
-            fine.channels[name] = (4.0 * val - coarse.channels[name]) / 3.0
-        fine.acc = fine.channels[fine.meta["primary_sensor"]]
-        for key, val in fine.truth.items():
-            if key not in ("beam_x", "beam_t") and not key.startswith("lift_off"):
-                fine.truth[key] = (4.0 * val - coarse.truth[key]) / 3.0
-        fine.meta["extrapolated"] = True
-        fine.meta["solver_step_s"] = coarse.meta["solver_step_s"]
-        fine.meta["integrator"] += f", Richardson-extrapolated from steps h and h/2 (h = {coarse.meta['solver_step_s']:.3g} s)"
-        return fine
+        # powers of h, so (4 y_{h/2} - y_h) / 3 removes the h^2 term (Richardson); every
+        # channel of the record is linear in these states, so they are combined before it is
+        # made. In place: the modal states (samples x all modes) are megabytes, and temporaries
+        # of them cost as much as the coarse march
+        states = dict(fine)
+        for key, val in fine.items():
+            if key not in ("lift_off", "contact_x", "h"):
+                val *= 4.0
+                val -= coarse[key]
+                val /= 3.0
+        states["h"] = coarse["h"]
+        rec = self._record(problem, states, plain + f", Richardson-extrapolated from steps h and "
+                                                   f"h/2 (h = {coarse['h']:.3g} s)")
+        rec.meta["extrapolated"] = True
+        return rec
 
     def _grid(self, problem, sub: int) -> dict:
-        """Contact positions, roughness and contact-point mode shapes at every internal step."""
+        """Contact positions, roughness and the Hermite shape functions at every internal step.
+
+        The last grid is kept: a run's passes share their road and positions (the same speed,
+        another mass), so the second pass reuses the first's (``_grid_key``)."""
+        key = self._grid_key(problem, sub)
+        cached = self._last_grid
+        if cached is not None and cached[0] is problem.roughness and cached[1] == key:
+            return cached[2]
         beam = self.model(problem)
         t = problem.step_times(sub)
         x_rows, row_of = problem.contact_rows(t)
         R, Rp = (v[row_of] for v in problem.roughness.height_and_slope(x_rows))
         V = problem.contact_speed(t)                               # (steps, contacts)
-        # the mode shapes only where a contact is on the deck: row -1 elsewhere (zero shapes)
+        # the shape functions only where a contact is on the deck: row -1 elsewhere
         deck = np.flatnonzero((x_rows >= 0.0) & (x_rows <= beam.span))
-        phi, psi = beam.shapes_at(x_rows[deck])
+        elem, shp = beam.shape_functions_at(x_rows[deck])
         deck_row = np.full(x_rows.size, -1, dtype=np.int64)
         deck_row[deck] = np.arange(deck.size)
-        return {"x": x_rows[row_of], "R": R, "Rp": Rp, "V": V, "row": deck_row[row_of],
-                "phi": np.ascontiguousarray(phi), "psi": np.ascontiguousarray(psi)}
+        grid = {"x": x_rows[row_of], "R": np.ascontiguousarray(R), "V": V,
+                "vRp": np.ascontiguousarray(V * Rp), "row": np.ascontiguousarray(deck_row[row_of]),
+                "elem": elem, "shp": shp}
+        self._last_grid = (problem.roughness, key, grid)
+        return grid
 
-    def _march(self, problem, sub: int, grid: dict) -> Record:
-        """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``."""
+    @staticmethod
+    def _grid_key(problem, sub: int) -> tuple:
+        """What a grid depends on besides the roughness object (compared by identity)."""
+        return (sub, problem.bridge_key, problem.trajectories, problem.contact_vehicle,
+                tuple(problem.vehicle.contact_offsets_m.tolist()), problem.end_m,
+                problem.sampling_rate_hz)
+
+    def _stepper(self, problem, h: float):
+        """The bridge's modal trapezoidal step at ``h`` (cached per bridge and step).
+
+        Per mode j: q'' + d_j q' + w_j^2 q = sum_k phi_j(x_k) F_k. Newmark's average
+        acceleration is the trapezoidal rule on y = (q, q'): y_{n+1} = G y_n + H (f_n + f_{n+1});
+        returns G as its rows G_00, G_01, G_10, G_11 (4, nm) and H's two rows Hq, Hv (nm,)."""
+        key = (problem.bridge_key, h)
+        if key not in self._steppers:
+            beam = self.model(problem)
+            nm = beam.omega.size
+            A = np.zeros((nm, 2, 2))
+            A[:, 0, 1] = 1.0
+            A[:, 1, 0] = -beam.omega**2
+            A[:, 1, 1] = -beam.modal_damping
+            I2 = np.eye(2)
+            lhs = I2 - 0.5 * h * A
+            G = np.linalg.solve(lhs, I2 + 0.5 * h * A)              # (nm, 2, 2)
+            H = np.linalg.solve(lhs, np.broadcast_to([[0.0], [0.5 * h]], (nm, 2, 1)))[:, :, 0]
+            G4 = np.ascontiguousarray(G.reshape(nm, 4).T)        # rows G_00, G_01, G_10, G_11
+            self._steppers[key] = (G4, np.ascontiguousarray(H[:, 0]),
+                                   np.ascontiguousarray(H[:, 1]))
+        return self._steppers[key]
+
+    def _march(self, problem, sub: int, grid: dict) -> dict:
+        """One Newmark run at ``sub`` internal steps per sensor sample, on ``grid``: the states
+        at the samples (DOFs, contacts, modal displacements; :meth:`_record` makes the record)."""
         beam = self.model(problem)
         veh = problem.vehicle
         g = problem.gravity
@@ -253,31 +329,17 @@ class ReferenceEngine(Engine):
         t_sensor = problem.sample_times()
         h = 1.0 / problem.sampling_rate_hz / sub
         n_steps = (t_sensor.size - 1) * sub
-        x, R, Rp = grid["x"], grid["R"], grid["Rp"]
+        x, R = grid["x"], grid["R"]
         nc = x.shape[1]
-        on = (x >= 0.0) & (x <= beam.span)                          # (steps, contacts)
-        any_on = on.any(axis=1)
-        first_on = int(np.argmax(any_on)) if any_on.any() else n_steps + 1
-        last_on = int(len(any_on) - 1 - np.argmax(any_on[::-1])) if any_on.any() else -1
+        row = grid["row"]
+        steps_on = np.flatnonzero((row >= 0).any(axis=1))         # a contact on the deck
+        first_on = int(steps_on[0]) if steps_on.size else n_steps + 1
+        last_on = int(steps_on[-1]) if steps_on.size else -1
         nm = beam.omega.size
 
-        # Bridge, per mode j: q'' + d_j q' + w_j^2 q = sum_k phi_j(x_k) F_k. Newmark's average
-        # acceleration is the trapezoidal rule on y = (q, q'): y_{n+1} = G y_n + H (f_n + f_{n+1}).
-        A = np.zeros((nm, 2, 2))
-        A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -beam.omega**2
-        A[:, 1, 1] = -beam.modal_damping
-        I2 = np.eye(2)
-        lhs = I2 - 0.5 * h * A
-        G = np.linalg.solve(lhs, I2 + 0.5 * h * A)              # (nm, 2, 2)
-        H = np.linalg.solve(lhs, np.broadcast_to([[0.0], [0.5 * h]], (nm, 2, 1)))[:, :, 0]
-        Hq, Hv = H[:, 0], H[:, 1]
-
-        # the mode shapes at the contacts: rows of phi and psi, grid["row"][step, contact]
-        # (-1 off the deck)
-        phi, psi, row = grid["phi"], grid["psi"], np.ascontiguousarray(grid["row"])
+        G, Hq, Hv = self._stepper(problem, h)
         V = grid["V"]
-        conv_v = np.ascontiguousarray(V if phys.convective_term else np.zeros_like(V))
+        conv_v = V if phys.convective_term else np.zeros_like(V)
 
         # the vehicle's Newmark step (beta = 1/4, gamma = 1/2), eliminated through its constant
         # effective matrix: u'' = u0'' - S A^T f with S = (M + h/2 C + h^2/4 K)^-1
@@ -295,7 +357,7 @@ class ReferenceEngine(Engine):
         with np.errstate(divide="ignore", invalid="ignore"):
             relax_a = np.where(cc > 0, (cc / h - kc / 2) / (cc / h + kc / 2), 0.0)
             relax_b = np.where(cc > 0, W / (cc / h + kc / 2), W / kc)
-        vRp = np.ascontiguousarray(V * Rp)
+        vRp = grid["vRp"]
 
         Y = np.zeros((2, nm))                          # bridge modal (q, q'), at rest
         fprev = np.zeros((2, nm))                      # H phi F of the previous step
@@ -306,36 +368,46 @@ class ReferenceEngine(Engine):
         udd = np.linalg.solve(Mv, -Cv @ ud - Kv @ u - Ac.T @ f)
         F = -W + f if phys.interaction else -W
         if first_on == 0:
-            phi0 = np.array([phi[r] if r >= 0 else np.zeros(nm) for r in row[0]])
+            on0 = row[0] >= 0
+            phi0 = np.zeros((nc, nm))
+            phi0[on0] = beam.shapes_at(x[0][on0])[0]
             fprev = np.ascontiguousarray(np.stack([Hq, Hv]) * (F @ phi0))
         n_out = t_sensor.size
         U, Ud, Udd = (np.zeros((n_out, veh.n_dof)) for _ in range(3))
         Wc, Fo, Lo = (np.zeros((n_out, nc)) for _ in range(3))
         U[0], Ud[0], Udd[0], Wc[0], Fo[0] = u, ud, udd, w, -W + f
         Qs = np.zeros((n_out, nm))
-        march(sub, h, first_on, last_on, np.ascontiguousarray(G), Hq.copy(), Hv.copy(),
-              np.ascontiguousarray(R), vRp, phi, psi, row, conv_v, S @ Cv, S @ Kv,
+        Wb = np.zeros((n_out, nc))
+        if first_on == 0:
+            Wb[0] = phi0 @ Y[0]
+        march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, beam.modes, grid["elem"],
+              grid["shp"], row, conv_v, S @ Cv, S @ Kv,
               bool(np.any(Cv) or np.any(Kv)), np.ascontiguousarray(Ac), SAt, base_lhs, kc, cc, W,
               relax_a, relax_b, phys.contact == "unilateral", bool(phys.interaction),
-              u, ud, udd, w, Y, fprev, U, Ud, Udd, Wc, Fo, Lo, Qs)
+              u, ud, udd, w, Y, fprev, U, Ud, Udd, Wc, Fo, Lo, Qs, Wb)
 
         if not (np.all(np.isfinite(U)) and np.all(np.isfinite(Udd)) and np.all(np.isfinite(Y))):
             bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.all(np.isfinite(Udd), axis=1))))
             raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
-        rows_s = row[::sub]                                         # (n_out, nc)
-        phi_s = np.where((rows_s >= 0)[..., None], phi[np.maximum(rows_s, 0)], 0.0) if phi.size \
-            else np.zeros(rows_s.shape + (nm,))
-        phi_mid, _ = beam.shapes_at(np.array([0.5 * beam.span]))
-        phi_spans, _ = beam.shapes_at(problem.bridge.span_midpoints_m)
+        return {"u": U, "ud": Ud, "udd": Udd, "contact_disp": Wc, "contact_force": Fo,
+                "bridge_disp": Wb, "modal": Qs, "lift_off": Lo, "contact_x": x[::sub], "h": h}
+
+    def _record(self, problem, states: dict, integrator: str) -> Record:
+        """The record of one pass from the states at the samples (:meth:`_march`)."""
+        beam = self.model(problem)
+        phys = problem.physics
+        t_sensor = problem.sample_times()
+        Qs = states["modal"]
+        phi_mid, phi_spans = beam.midspan_shapes
         beam_every = max(1, int(round(problem.sampling_rate_hz / self.beam_rate_hz)))
-        meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": h,
-                "integrator": "Newmark average acceleration (trapezoidal, modal)",
-                "n_elements": beam.n_elements,
+        meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": states["h"],
+                "integrator": integrator, "n_elements": beam.n_elements,
                 "physics": {"convective_term": phys.convective_term,
                             "interaction": phys.interaction, "contact": phys.contact}}
         return Record.from_states(
-            problem, t_sensor, u=U, ud=Ud, udd=Udd, contact_x=x[::sub], contact_disp=Wc,
-            bridge_disp=np.einsum("tkm,tm->tk", phi_s, Qs), contact_force=Fo, lift_off=Lo,
-            midspan_disp=Qs @ phi_mid[0], span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x,
-            beam_t=t_sensor[::beam_every], beam_disp=beam.nodal_displacements(Qs[::beam_every]),
-            meta=meta)
+            problem, t_sensor, u=states["u"], ud=states["ud"], udd=states["udd"],
+            contact_x=states["contact_x"], contact_disp=states["contact_disp"],
+            bridge_disp=states["bridge_disp"], contact_force=states["contact_force"],
+            lift_off=states["lift_off"], midspan_disp=Qs @ phi_mid,
+            span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x, beam_t=t_sensor[::beam_every],
+            beam_disp=beam.nodal_displacements(Qs[::beam_every]), meta=meta)
