@@ -279,3 +279,22 @@ def test_contact_displacements_recover_every_contact_from_all_channels(name):
         m, k, c = sc.vehicle.sprung_mass_equivalent()
         np.testing.assert_allclose(w[:, 0], wheel_profile(rec.acc, 1000.0, m + 100.0, k, c),
                                    rtol=0, atol=1e-9)
+
+
+def test_the_crosscheck_linear_form_of_the_two_axle_vehicle_is_the_same_vehicle():
+    # vbi crosscheck checks the general linear model through the VBI-2D truck written as M, C,
+    # K and tyres on DOFs: the reference engine must give the TwoAxle model's records
+    from scenarios.commands.crosscheck import as_linear_vehicle, scenarios_to_check
+    truck = preset("vbi2d-two-axle")
+    lin = as_linear_vehicle(truck)
+    assert lin.model == "linear"
+    np.testing.assert_allclose(lin.system().natural_frequencies_hz(),
+                               truck.system().natural_frequencies_hz(), rtol=1e-12)
+    sc = dataclasses.replace(scenarios.paper("C", seed=1), vehicle=truck, approach_length_m=5.0)
+    eng = engines.get("reference")
+    a = eng.simulate(dataclasses.replace(sc, vehicle=lin), 0)
+    b = eng.simulate(sc, 0)
+    for name in b.channels:
+        np.testing.assert_allclose(a.channels[name], b.channels[name], rtol=0,
+                                   atol=1e-12 * np.abs(b.channels[name]).max())
+    assert "linear-two-axle-C" in scenarios_to_check("C")

@@ -41,9 +41,37 @@ def scenarios_to_check(vehicle_classes: str = "C"):
         for cls in vehicle_classes:
             out[f"{name}-{cls}"] = dataclasses.replace(scenarios.paper(cls, seed=1), vehicle=preset(name),
                                                        name=f"{name}-{cls}")
+    for cls in vehicle_classes:                 # the general linear model (VBI-2D's M, C, K form)
+        out[f"linear-two-axle-{cls}"] = dataclasses.replace(
+            scenarios.paper(cls, seed=1), vehicle=as_linear_vehicle(preset("vbi2d-two-axle")),
+            name=f"linear-two-axle-{cls}")
     for name, sc in bridge_and_traffic_cases().items():
         out[name] = sc
     return out
+
+
+def as_linear_vehicle(vehicle):
+    """``vehicle`` written as a ``scenarios.LinearVehicle`` (its system's DOFs, M, C, K, each
+    tyre on its DOF, one accelerometer per DOF): the general model, checked on the same
+    physics as the preset it comes from."""
+    import numpy as np
+
+    from scenarios import LinearVehicle
+    s = vehicle.system()
+    names = list(s.dof_names)
+    A = np.atleast_2d(np.asarray(s.coupling_matrix, dtype=float))
+    contacts = []
+    for k, row in enumerate(A):
+        on = np.flatnonzero(row)
+        where = ({"dof": names[int(on[0])]} if on.size == 1 and row[on[0]] == 1.0
+                 else {"coupling": row.tolist()})
+        contacts.append({"name": f"wheel_{k + 1}", "offset_m": float(s.contact_offsets_m[k]),
+                         "stiffness_N_m": float(s.contact_stiffness[k]),
+                         "damping_N_s_m": float(s.contact_damping[k]), **where})
+    return LinearVehicle(dof_names=names, dof_kinds=list(s.dof_kinds),
+                         mass=np.asarray(s.mass).tolist(), stiffness=np.asarray(s.stiffness).tolist(),
+                         damping=np.asarray(s.damping).tolist(), contacts=contacts,
+                         name=f"linear form of {getattr(vehicle, 'name', vehicle.model)}")
 
 
 def bridge_and_traffic_cases() -> dict:
