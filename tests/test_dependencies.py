@@ -11,7 +11,7 @@ version = pytest.importorskip("packaging.version")
 
 ROOT = Path(__file__).resolve().parents[1]
 #: libraries whose minor releases break APIs: capped just above the newest release tested
-CAPPED = {"rerun-sdk", "mujoco", "exudyn"}
+CAPPED = {"rerun-sdk", "mujoco", "exudyn", "numba"}
 
 
 def _declared():
