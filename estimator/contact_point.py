@@ -73,6 +73,16 @@ def contact_displacements(model: LinearModel, channels: dict, sampling_rate_hz: 
     return contact_response(model, channels, sampling_rate_hz, order)[0]
 
 
+def _dof_motion(model, names, y, sampling_rate_hz, order):
+    """(u'', u', u), each (n, n_dof): the DOFs' accelerations, the least-squares solution of
+    S u'' = y over the channels ``names`` (columns of ``y``), and their integrals from rest."""
+    udd = y @ np.linalg.pinv(model.sensor_matrix(list(names))).T
+    dt = 1.0 / sampling_rate_hz
+    ud = np.column_stack([integrate(udd[:, i], dt, order=order) for i in range(model.n_dof)])
+    u = np.column_stack([integrate(ud[:, i], dt, order=order) for i in range(model.n_dof)])
+    return udd, ud, u
+
+
 def contact_response(model: LinearModel, channels: dict, sampling_rate_hz: float,
                      order: int = DEFAULT_ORDER) -> tuple:
     """(w, f), each (n, n_contacts): the contacts' displacements [m] and their spring-dampers'
@@ -85,10 +95,8 @@ def contact_response(model: LinearModel, channels: dict, sampling_rate_hz: float
                          f"{names} measure {np.linalg.matrix_rank(S)} of the {model.n_dof} DOFs "
                          f"{list(model.dof_names)}")
     y = np.column_stack([channels[c] for c in names])
-    udd = np.linalg.lstsq(S, y.T, rcond=None)[0].T                       # (n, n_dof)
+    udd, ud, u = _dof_motion(model, names, y, sampling_rate_hz, order)  # (n, n_dof) each
     dt = 1.0 / sampling_rate_hz
-    ud = np.column_stack([integrate(udd[:, i], dt, order=order) for i in range(model.n_dof)])
-    u = np.column_stack([integrate(ud[:, i], dt, order=order) for i in range(model.n_dof)])
     inertia = udd @ model.M.T + ud @ model.C.T + u @ model.K.T           # (n, n_dof)
     f = -np.linalg.lstsq(model.A.T, inertia.T, rcond=None)[0].T           # (n, nc)
     au, aud = u @ model.A.T, ud @ model.A.T
@@ -330,9 +338,7 @@ def fit_suspension(passes, sampling_rate_hz, order: int = DEFAULT_ORDER,
         if not free or n < 4 * edge + 64:
             continue
         dt = 1.0 / fs
-        udd = y @ np.linalg.pinv(model.sensor_matrix(names)).T
-        ud = np.column_stack([integrate(udd[:, i], dt, order=order) for i in range(model.n_dof)])
-        u = np.column_stack([integrate(ud[:, i], dt, order=order) for i in range(model.n_dof)])
+        udd, ud, u = _dof_motion(model, names, y, fs, order)
         t = np.arange(n) * dt
         basis = np.column_stack([np.ones(n), t])
         ud = ud - ud.mean(axis=0)
@@ -377,9 +383,7 @@ def _residual_spectrum(model, channels, sampling_rate_hz, order, min_frequency_h
         return None
     Sp = np.linalg.pinv(model.sensor_matrix(list(names)))
     dt = 1.0 / sampling_rate_hz
-    udd = y @ Sp.T
-    ud = np.column_stack([integrate(udd[:, i], dt, order=order) for i in range(model.n_dof)])
-    u = np.column_stack([integrate(ud[:, i], dt, order=order) for i in range(model.n_dof)])
+    udd, ud, u = _dof_motion(model, names, y, sampling_rate_hz, order)
     r = (udd @ model.M.T + ud @ model.C.T + u @ model.K.T)[:, free]          # (n, nr)
     # the residual's noise integrated twice (K u) is a random walk: its FFT would leak it into
     # every band; high-passed below min_frequency_hz / 2 in time (zero phase), as the correction
