@@ -115,7 +115,10 @@ def _contact_err2(records, veh, res):
     ("paper", "contact_point", 1e-3),       # measured 3.7e-4 (its band filter against the scorer's)
     ("golden-car", "contact_point", 1e-3),  # measured 3.7e-4
     ("paper", "kalman", 1e-2),              # measured 2.9e-3
-    ("golden-car", "kalman", 1e-5),         # measured 6.9e-7
+    # measured 6.9e-7 on scipy 1.17 / numpy 2.4, 5.4e-5 on scipy 1.13 / numpy 2.0 (.ci/compat): on
+    # noise-free records the Riccati solve is ill-conditioned (scipy's LinAlgWarning, rcond 7e-18),
+    # so its rounding differs between releases
+    ("golden-car", "kalman", 2e-4),
     ("vbi2d-two-axle", "two_axle", 2e-4),   # measured 2.7e-5 (rigid bridge)
     ("vbi2d-two-axle", "kalman", 3e-2),     # measured 1.1e-2 (rigid bridge)
 ])
