@@ -73,6 +73,21 @@ ABLATION_VARIANTS = (
 )
 
 
+def _check_seeds(seeds) -> None:
+    """A study's --seeds: an integer >= 1."""
+    if not (isinstance(seeds, int) and seeds >= 1):
+        raise ValueError(f"--seeds must be an integer >= 1; got {seeds!r}")
+
+
+def _chosen_panels(panels, table: dict, kind: str) -> list:
+    """The panels asked for (default: all of ``table``), each a key of ``table``."""
+    panels = list(table) if panels is None else list(panels)
+    bad = [p for p in panels if p not in table]
+    if bad:
+        raise ValueError(f"unknown {kind} panels {bad}; choose from {list(table)}")
+    return panels
+
+
 def ablation_sweep(classes: str = "ACE", seeds: int = 5, seed: int = 0) -> Sweep:
     """Every variant of :data:`ABLATION_VARIANTS` for each class and ``seeds`` profiles.
 
@@ -80,8 +95,7 @@ def ablation_sweep(classes: str = "ACE", seeds: int = 5, seed: int = 0) -> Sweep
     the class and the replicate only, so the differences are paired.
     """
     classes = _classes(classes)
-    if not (isinstance(seeds, int) and seeds >= 1):
-        raise ValueError(f"--seeds must be an integer >= 1; got {seeds!r}")
+    _check_seeds(seeds)
     runs = [{"variant": key, "roughness_class": cls, "replicate": rep, **params}
             for cls in classes for rep in range(seeds) for key, _, params, _ in ABLATION_VARIANTS]
     return Sweep(name="ablation", base=_exact_base(), runs=tuple(runs), seed=seed,
@@ -209,13 +223,9 @@ def atlas_sweep(seeds: int = 1, grid: int = 8, seed: int = 0, panels=None) -> Sw
     (with the true initial state there): otherwise the position error of pass 2 would grow
     from the approach start.
     """
-    if not (isinstance(seeds, int) and seeds >= 1):
-        raise ValueError(f"--seeds must be an integer >= 1; got {seeds!r}")
+    _check_seeds(seeds)
     g = atlas_grid(grid)
-    panels = list(ATLAS_PANELS) if panels is None else list(panels)
-    bad = [p for p in panels if p not in ATLAS_PANELS]
-    if bad:
-        raise ValueError(f"unknown atlas panels {bad}; choose from {list(ATLAS_PANELS)}")
+    panels = _chosen_panels(panels, ATLAS_PANELS, "atlas")
     runs = []
     for rep in range(seeds):
         for panel in panels:
@@ -354,12 +364,8 @@ def conditions_sweep(seeds: int = 1, grid: int = 8, seed: int = 0, panels=None,
     ``noise_percent`` (% of RMS). Every cell of a (replicate, noise) sees the same profile and
     noise draw: the differences are paired. ``grid`` is unused (the values are fixed)."""
     from .model import paper
-    if not (isinstance(seeds, int) and seeds >= 1):
-        raise ValueError(f"--seeds must be an integer >= 1; got {seeds!r}")
-    panels = list(CONDITION_PANELS) if panels is None else list(panels)
-    bad = [p for p in panels if p not in CONDITION_PANELS]
-    if bad:
-        raise ValueError(f"unknown condition panels {bad}; choose from {list(CONDITION_PANELS)}")
+    _check_seeds(seeds)
+    panels = _chosen_panels(panels, CONDITION_PANELS, "condition")
     runs = []
     for rep in range(seeds):
         for panel in panels:
