@@ -129,31 +129,35 @@ class Record:
                    for name, a in (("contact_x", contact_x), ("contact_disp", contact_disp),
                                    ("bridge_disp", bridge_disp), ("contact_force", contact_force),
                                    ("lift_off", lift_off))}
+        # each channel a contiguous row of one transposed copy per array (a strided column
+        # copy per channel costs more than the transpose)
+        u_rows, ud_rows, udd_rows = (np.ascontiguousarray(a.T) for a in (u, ud, udd))
+        contact_rows = {name: np.ascontiguousarray(a.T) for name, a in contact.items()}
         b = veh.body_dof
-        truth = {"vehicle_disp": u[:, b].copy(), "vehicle_vel": ud[:, b].copy(),
-                 "contact_disp": contact["contact_disp"][:, 0].copy(),
-                 "bridge_disp": contact["bridge_disp"][:, 0].copy(),
-                 "contact_force": contact["contact_force"][:, 0].copy(),
+        truth = {"vehicle_disp": u_rows[b].copy(), "vehicle_vel": ud_rows[b].copy(),
+                 "contact_disp": contact_rows["contact_disp"][0].copy(),
+                 "bridge_disp": contact_rows["bridge_disp"][0].copy(),
+                 "contact_force": contact_rows["contact_force"][0].copy(),
                  "midspan_disp": np.asarray(midspan_disp, dtype=float),
-                 "lift_off": contact["lift_off"][:, 0].copy()}
-        for kind, arr in (("dof_disp", u), ("dof_vel", ud), ("dof_acc", udd)):
+                 "lift_off": contact_rows["lift_off"][0].copy()}
+        for kind, rows in (("dof_disp", u_rows), ("dof_vel", ud_rows), ("dof_acc", udd_rows)):
             for i, name in enumerate(veh.dof_names):
-                truth[f"{kind}/{name}"] = arr[:, i].copy()
-        for kind, arr in contact.items():
+                truth[f"{kind}/{name}"] = rows[i]
+        for kind, rows in contact_rows.items():
             for k, c in enumerate(veh.contacts):
-                truth[f"{kind}/{c.name}"] = arr[:, k].copy()
+                truth[f"{kind}/{c.name}"] = rows[k]
         if span_mid_disp is not None:
-            mids = np.asarray(span_mid_disp, dtype=float).reshape(len(t), -1)
-            for k in range(mids.shape[1]):
-                truth[f"span_mid_disp/{k + 1}"] = mids[:, k].copy()
+            mids = np.ascontiguousarray(np.asarray(span_mid_disp, dtype=float).reshape(len(t), -1).T)
+            for k in range(mids.shape[0]):
+                truth[f"span_mid_disp/{k + 1}"] = mids[k]
         truth.update(beam_x=np.asarray(beam_x, float), beam_t=np.asarray(beam_t, float),
                      beam_disp=np.asarray(beam_disp, float))
-        channels = {name: udd @ np.asarray(s) for name, s in veh.sensors.items()}
+        channels = {name: np.asarray(s, dtype=float) @ udd_rows for name, s in veh.sensors.items()}
         meta = dict(meta)
         meta.setdefault("primary_sensor", veh.primary_sensor)
         meta.setdefault("vehicle", veh.describe())
         meta.setdefault("lift_off_fraction", float(np.mean(contact["lift_off"].max(axis=1))))
-        return cls(t=np.asarray(t, float), x=contact["contact_x"][:, 0].copy(),
+        return cls(t=np.asarray(t, float), x=contact_rows["contact_x"][0].copy(),
                    acc=channels[veh.primary_sensor], truth=truth, meta=meta, channels=channels)
 
 

@@ -724,8 +724,13 @@ class Problem:
 
     def static_state(self) -> np.ndarray:
         """The vehicles' initial displacements: static equilibrium over R under each contact at
-        t = 0 (u measured from the equilibrium on a flat road, so the road's offset only)."""
-        R0, _ = self.road(self.contact_x(np.zeros(1))[0])
+        t = 0 (u measured from the equilibrium on a flat road, so the road's offset only).
+        A new array each call (engines update it in place); computed once per problem."""
+        return self._static_state.copy()
+
+    @functools.cached_property
+    def _static_state(self) -> np.ndarray:
+        R0 = self.roughness.height(self.contact_x(np.zeros(1))[0])
         veh = self.vehicle
         A, k = veh.coupling_matrix, veh.contact_stiffness
         return np.linalg.solve(veh.stiffness_on_rigid_road, A.T @ (k * R0))

@@ -161,6 +161,13 @@ class BeamModel:
         return (self.shapes_at(np.array([0.5 * self.span]))[0][0],
                 self.shapes_at(self.bridge.span_midpoints_m)[0])
 
+    @functools.cached_property
+    def output_shapes(self) -> np.ndarray:
+        """The rows of :attr:`midspan_shapes` stacked (1 + n_spans, nm), C-contiguous: the deck
+        points whose displacement the march records at every sample."""
+        mid, spans = self.midspan_shapes
+        return np.ascontiguousarray(np.vstack([mid[None, :], spans]))
+
     def shape_functions_at(self, x: np.ndarray):
         """The element and the Hermite shape functions at deck positions ``x`` (1-D, in [0, span]).
 
@@ -211,6 +218,8 @@ class ReferenceEngine(Engine):
         self.beam_rate_hz = beam_rate_hz
         self._models: dict = {}
         self._steppers: dict = {}
+        self._vehicle_steps: dict = {}
+        self._geometries: list = []
         self._last_grid = None
 
     def versions(self) -> dict:
@@ -268,26 +277,41 @@ class ReferenceEngine(Engine):
         """Contact positions, roughness and the Hermite shape functions at every internal step.
 
         The last grid is kept: a run's passes share their road and positions (the same speed,
-        another mass), so the second pass reuses the first's (``_grid_key``)."""
+        another mass), so the second pass reuses the first's (``_grid_key``). The positions and
+        shape functions (:meth:`_geometry`) do not depend on the road: a sweep's runs over other
+        profiles share them."""
         key = self._grid_key(problem, sub)
         cached = self._last_grid
         if cached is not None and cached[0] is problem.roughness and cached[1] == key:
             return cached[2]
+        geo = self._geometry(problem, sub, key)
+        R, Rp = (v[geo["row_of"]] for v in problem.roughness.height_and_slope(geo["x_rows"]))
+        grid = {"x": geo["x"], "R": np.ascontiguousarray(R), "V": geo["V"],
+                "vRp": np.ascontiguousarray(geo["V"] * Rp), "row": geo["row"],
+                "elem": geo["elem"], "shp": geo["shp"]}
+        self._last_grid = (problem.roughness, key, grid)
+        return grid
+
+    def _geometry(self, problem, sub: int, key: tuple) -> dict:
+        """The road-independent part of :meth:`_grid`, kept for the last few keys and shared by
+        every run on that grid (nothing writes to it: the march only reads its inputs; arrays
+        are not flagged read-only, which would give numba a second signature to compile)."""
+        for k, geo in self._geometries:
+            if k == key:
+                return geo
         beam = self.model(problem)
         t = problem.step_times(sub)
         x_rows, row_of = problem.contact_rows(t)
-        R, Rp = (v[row_of] for v in problem.roughness.height_and_slope(x_rows))
-        V = problem.contact_speed(t)                               # (steps, contacts)
         # the shape functions only where a contact is on the deck: row -1 elsewhere
         deck = np.flatnonzero((x_rows >= 0.0) & (x_rows <= beam.span))
         elem, shp = beam.shape_functions_at(x_rows[deck])
         deck_row = np.full(x_rows.size, -1, dtype=np.int64)
         deck_row[deck] = np.arange(deck.size)
-        grid = {"x": x_rows[row_of], "R": np.ascontiguousarray(R), "V": V,
-                "vRp": np.ascontiguousarray(V * Rp), "row": np.ascontiguousarray(deck_row[row_of]),
-                "elem": elem, "shp": shp}
-        self._last_grid = (problem.roughness, key, grid)
-        return grid
+        geo = {"x_rows": x_rows, "row_of": row_of, "x": x_rows[row_of],
+               "V": problem.contact_speed(t), "row": np.ascontiguousarray(deck_row[row_of]),
+               "elem": elem, "shp": shp}
+        self._geometries = [(key, geo)] + self._geometries[:3]
+        return geo
 
     @staticmethod
     def _grid_key(problem, sub: int) -> tuple:
@@ -341,22 +365,8 @@ class ReferenceEngine(Engine):
         V = grid["V"]
         conv_v = V if phys.convective_term else np.zeros_like(V)
 
-        # the vehicle's Newmark step (beta = 1/4, gamma = 1/2), eliminated through its constant
-        # effective matrix: u'' = u0'' - S A^T f with S = (M + h/2 C + h^2/4 K)^-1
-        bh, gh = h * h / 4.0, h / 2.0
-        Mv, Cv, Kv = veh.mass, veh.damping, veh.stiffness
-        S = np.linalg.inv(Mv + gh * Cv + bh * Kv)
-        Ac = veh.coupling_matrix                                   # (nc, n)
-        SAt = S @ Ac.T                                             # (n, nc)
-        P = Ac @ SAt                                               # (nc, nc)
-        kc, cc = veh.contact_stiffness, veh.contact_damping
-        W = veh.static_loads(g)
-        base_lhs = np.eye(nc) + kc[:, None] * (bh * P) + cc[:, None] * (gh * P)
-        # a flying wheel's massless contact point: k e + c de/dt = W, trapezoidal in time
-        # (without a damper it sits at once where its spring carries W)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            relax_a = np.where(cc > 0, (cc / h - kc / 2) / (cc / h + kc / 2), 0.0)
-            relax_b = np.where(cc > 0, W / (cc / h + kc / 2), W / kc)
+        vs = self._vehicle_step(veh, h, g)
+        Mv, Cv, Kv, Ac, kc, cc, W = vs["M"], vs["C"], vs["K"], vs["A"], vs["k"], vs["c"], vs["W"]
         vRp = grid["vRp"]
 
         Y = np.zeros((2, nm))                          # bridge modal (q, q'), at rest
@@ -373,33 +383,77 @@ class ReferenceEngine(Engine):
             phi0[on0] = beam.shapes_at(x[0][on0])[0]
             fprev = np.ascontiguousarray(np.stack([Hq, Hv]) * (F @ phi0))
         n_out = t_sensor.size
-        U, Ud, Udd = (np.zeros((n_out, veh.n_dof)) for _ in range(3))
-        Wc, Fo, Lo = (np.zeros((n_out, nc)) for _ in range(3))
-        U[0], Ud[0], Udd[0], Wc[0], Fo[0] = u, ud, udd, w, -W + f
-        Qs = np.zeros((n_out, nm))
-        Wb = np.zeros((n_out, nc))
+        # the vehicle's and the contacts' channels as rows (samples along the row)
+        U, Ud, Udd = (np.zeros((veh.n_dof, n_out)) for _ in range(3))
+        Wc, Fo, Lo = (np.zeros((nc, n_out)) for _ in range(3))
+        U[:, 0], Ud[:, 0], Udd[:, 0], Wc[:, 0], Fo[:, 0] = u, ud, udd, w, -W + f
+        Wb = np.zeros((nc, n_out))
         if first_on == 0:
-            Wb[0] = phi0 @ Y[0]
+            Wb[:, 0] = phi0 @ Y[0]
+        # the deck's displacement at its midspan and every span's middle at every sample, the
+        # modal states only at the beam channel's samples (the bridge starts at rest: row 0 is 0)
+        phi_out = beam.output_shapes
+        beam_every = self._beam_every(problem)
+        Mo = np.zeros((phi_out.shape[0], n_out))
+        Qb = np.zeros(((n_out - 1) // beam_every + 1, nm))
         march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, beam.modes, grid["elem"],
-              grid["shp"], row, conv_v, S @ Cv, S @ Kv,
-              bool(np.any(Cv) or np.any(Kv)), np.ascontiguousarray(Ac), SAt, base_lhs, kc, cc, W,
-              relax_a, relax_b, phys.contact == "unilateral", bool(phys.interaction),
-              u, ud, udd, w, Y, fprev, U, Ud, Udd, Wc, Fo, Lo, Qs, Wb)
+              grid["shp"], row, conv_v, vs["SC"], vs["SK"], vs["internal"], Ac, vs["SAt"],
+              vs["base_lhs"], kc, cc, W, vs["relax_a"], vs["relax_b"],
+              phys.contact == "unilateral", bool(phys.interaction),
+              u, ud, udd, w, Y, fprev, phi_out, beam_every, U, Ud, Udd, Wc, Fo, Lo, Mo, Qb, Wb)
 
         if not (np.all(np.isfinite(U)) and np.all(np.isfinite(Udd)) and np.all(np.isfinite(Y))):
-            bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.all(np.isfinite(Udd), axis=1))))
+            bad = int(np.argmax(~(np.all(np.isfinite(U), axis=0) & np.all(np.isfinite(Udd), axis=0))))
             raise EngineError(f"reference: non-finite state at t = {t_sensor[bad]:.4f} s")
-        return {"u": U, "ud": Ud, "udd": Udd, "contact_disp": Wc, "contact_force": Fo,
-                "bridge_disp": Wb, "modal": Qs, "lift_off": Lo, "contact_x": x[::sub], "h": h}
+        # (samples, channels) views, as the record takes them
+        return {"u": U.T, "ud": Ud.T, "udd": Udd.T, "contact_disp": Wc.T, "contact_force": Fo.T,
+                "bridge_disp": Wb.T, "deck_points": Mo, "modal": Qb, "lift_off": Lo.T,
+                "contact_x": x[::sub].copy(), "h": h}
+
+    def _vehicle_step(self, veh, h: float, g: float) -> dict:
+        """The vehicle's side of the march at step ``h`` (cached per vehicle system and step:
+        a run's fine and coarse marches and a sweep's runs share them).
+
+        The vehicle's Newmark step (beta = 1/4, gamma = 1/2) is eliminated through its constant
+        effective matrix: u'' = u0'' - S A^T f with S = (M + h/2 C + h^2/4 K)^-1."""
+        key = (id(veh), h, g)
+        hit = self._vehicle_steps.get(key)
+        if hit is not None and hit[0] is veh:
+            return hit[1]
+        if len(self._vehicle_steps) >= 64:           # bound the cache over long sweeps
+            self._vehicle_steps.clear()
+        bh, gh = h * h / 4.0, h / 2.0
+        Mv, Cv, Kv = veh.mass, veh.damping, veh.stiffness
+        nc = len(veh.contacts)
+        S = np.linalg.inv(Mv + gh * Cv + bh * Kv)
+        Ac = np.ascontiguousarray(veh.coupling_matrix)             # (nc, n)
+        SAt = S @ Ac.T                                             # (n, nc)
+        P = Ac @ SAt                                               # (nc, nc)
+        kc, cc = veh.contact_stiffness, veh.contact_damping
+        W = veh.static_loads(g)
+        # a flying wheel's massless contact point: k e + c de/dt = W, trapezoidal in time
+        # (without a damper it sits at once where its spring carries W)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relax_a = np.where(cc > 0, (cc / h - kc / 2) / (cc / h + kc / 2), 0.0)
+            relax_b = np.where(cc > 0, W / (cc / h + kc / 2), W / kc)
+        out = {"M": Mv, "C": Cv, "K": Kv, "A": Ac, "k": kc, "c": cc, "W": W, "SAt": SAt,
+               "SC": S @ Cv, "SK": S @ Kv, "internal": bool(np.any(Cv) or np.any(Kv)),
+               "base_lhs": np.eye(nc) + kc[:, None] * (bh * P) + cc[:, None] * (gh * P),
+               "relax_a": relax_a, "relax_b": relax_b}
+        self._vehicle_steps[key] = (veh, out)
+        return out
+
+    def _beam_every(self, problem) -> int:
+        """Every how many samples the beam's nodal displacements are kept."""
+        return max(1, int(round(problem.sampling_rate_hz / self.beam_rate_hz)))
 
     def _record(self, problem, states: dict, integrator: str) -> Record:
         """The record of one pass from the states at the samples (:meth:`_march`)."""
         beam = self.model(problem)
         phys = problem.physics
         t_sensor = problem.sample_times()
-        Qs = states["modal"]
-        phi_mid, phi_spans = beam.midspan_shapes
-        beam_every = max(1, int(round(problem.sampling_rate_hz / self.beam_rate_hz)))
+        deck = states["deck_points"]                  # the midspan, then each span's middle
+        beam_every = self._beam_every(problem)
         meta = {"engine": self.name, "versions": self.versions(), "solver_step_s": states["h"],
                 "integrator": integrator, "n_elements": beam.n_elements,
                 "physics": {"convective_term": phys.convective_term,
@@ -408,6 +462,6 @@ class ReferenceEngine(Engine):
             problem, t_sensor, u=states["u"], ud=states["ud"], udd=states["udd"],
             contact_x=states["contact_x"], contact_disp=states["contact_disp"],
             bridge_disp=states["bridge_disp"], contact_force=states["contact_force"],
-            lift_off=states["lift_off"], midspan_disp=Qs @ phi_mid,
-            span_mid_disp=Qs @ phi_spans.T, beam_x=beam.node_x, beam_t=t_sensor[::beam_every],
-            beam_disp=beam.nodal_displacements(Qs[::beam_every]), meta=meta)
+            lift_off=states["lift_off"], midspan_disp=deck[0], span_mid_disp=deck[1:].T,
+            beam_x=beam.node_x, beam_t=t_sensor[::beam_every],
+            beam_disp=beam.nodal_displacements(states["modal"]), meta=meta)

@@ -71,8 +71,8 @@ def _solve_small(lhs, rhs, out):
 @_jit
 def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, conv_v,
           SC, SK, internal, Ac, SAt, base_lhs, kc, cc, W, relax_a, relax_b,
-          unilateral, interaction, u, ud, udd, w, Y, fprev,
-          U, Ud, Udd, Wc, Fo, Lo, Qs, Wb):
+          unilateral, interaction, u, ud, udd, w, Y, fprev, phi_out, beam_every,
+          U, Ud, Udd, Wc, Fo, Lo, Mo, Qb, Wb):
     """Run one pass; fill the output arrays at the sensor samples 1, 2, ... (row 0 is the
     initial state, filled by the caller).
 
@@ -115,15 +115,23 @@ def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, c
         The state at t = 0 (updated in place to the state at the end).
     Y, fprev : ndarray (2, nm)
         Bridge modal state and the previous step's H phi F (updated in place).
-    U, Ud, Udd, Wc, Fo, Lo, Qs, Wb : ndarray
-        Outputs per sample: DOF displacements, rates, accelerations; contact displacements,
-        forces, lift-off flags; modal displacements; the deck's displacement under each contact
-        (0 off the deck).
+    phi_out : ndarray (n_o, nm)
+        Mode-shape rows of the deck points whose displacement is recorded at every sample (the
+        midspan, each span's middle).
+    beam_every : int
+        Every how many samples the modal displacements are kept (the beam's animation rate).
+    U, Ud, Udd, Wc, Fo, Lo, Mo, Qb, Wb : ndarray
+        Outputs per sample: DOF displacements, rates, accelerations (n, samples); contact
+        displacements, forces, lift-off flags (nc, samples); the displacements at ``phi_out``
+        (n_o, samples); the modal displacements at every ``beam_every``-th sample (rows, nm);
+        the deck's displacement under each contact (nc, samples; 0 off the deck). The vehicle's
+        and the contacts' channels are rows, so that a record's channels are contiguous; the
+        modal states are not kept at every sample (megabytes written and never read).
     """
     nm = Hq.shape[0]
     nc = kc.shape[0]
     n = u.shape[0]
-    n_out = U.shape[0]
+    n_out = U.shape[1]
     bh = h * h / 4.0
     gh = h / 2.0
     ut = np.empty(n)
@@ -151,7 +159,8 @@ def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, c
     e_fly = np.empty(nc)
     e_start = np.empty(nc)
     ph = np.zeros((nc, nm))                      # mode shapes and slopes under the contacts
-    ps = np.zeros((nc, nm))
+    hq = np.zeros((nc, nm))                      # Hq phi and Hv phi + v Hq psi per contact
+    hv = np.zeros((nc, nm))
     deck = np.zeros(nc, dtype=np.bool_)          # contact k on the deck in this step's shapes
     Y0 = Y[0]
     Y1 = Y[1]
@@ -186,41 +195,53 @@ def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, c
                     fp1[m] = 0.0
                 if step <= last_on:
                     i = step
-                    for k in range(nc):          # the mode shapes under contact k
-                        rk = row[step, k]
+                    for k in range(nc):          # the mode shapes under contact k, the deck
+                        rk = row[step, k]        # there and its response (one pass over the modes)
                         deck[k] = rk >= 0
                         if rk < 0:
                             continue
                         d0 = 2 * elem[rk]
                         n0, n1, n2, n3 = shp[rk, 0], shp[rk, 1], shp[rk, 2], shp[rk, 3]
                         s0, s1, s2, s3 = shp[rk, 4], shp[rk, 5], shp[rk, 6], shp[rk, 7]
-                        for m in range(nm):
-                            m0 = modes[d0, m]
-                            m1 = modes[d0 + 1, m]
-                            m2 = modes[d0 + 2, m]
-                            m3 = modes[d0 + 3, m]
-                            ph[k, m] = n0 * m0 + n1 * m1 + n2 * m2 + n3 * m3
-                            ps[k, m] = s0 * m0 + s1 * m1 + s2 * m2 + s3 * m3
-                    for k in range(nc):          # the deck under contact k and its response
-                        if not deck[k]:
-                            continue
+                        cv = conv_v[step, k]
                         sw = 0.0
                         swd = 0.0
-                        cv = conv_v[step, k]
+                        md0 = modes[d0]
+                        md1 = modes[d0 + 1]
+                        md2 = modes[d0 + 2]
+                        md3 = modes[d0 + 3]
+                        phk = ph[k]
+                        hqk = hq[k]
+                        hvk = hv[k]
                         for m in range(nm):
-                            sw += ph[k, m] * Y0[m]
-                            swd += ph[k, m] * Y1[m] + cv * ps[k, m] * Y0[m]
+                            m0 = md0[m]
+                            m1 = md1[m]
+                            m2 = md2[m]
+                            m3 = md3[m]
+                            p = n0 * m0 + n1 * m1 + n2 * m2 + n3 * m3
+                            s = s0 * m0 + s1 * m1 + s2 * m2 + s3 * m3
+                            phk[m] = p
+                            hqk[m] = p * Hq[m]
+                            hvk[m] = p * Hv[m] + cv * s * Hq[m]
+                            sw += p * Y0[m]
+                            swd += p * Y1[m] + cv * s * Y0[m]
                         wp[k] += sw
                         wdp[k] += swd
-                        for jj in range(nc):     # to a unit force at contact jj this step
+                    for k in range(nc):          # the deck under contact k to a unit force at jj
+                        if not deck[k]:
+                            continue
+                        for jj in range(nc):
                             if not deck[jj]:
                                 continue
                             sa = 0.0
                             sb = 0.0
+                            phj = ph[jj]
+                            hqk = hq[k]
+                            hvk = hv[k]
                             for m in range(nm):
-                                pj = ph[jj, m]
-                                sa += ph[k, m] * Hq[m] * pj
-                                sb += (ph[k, m] * Hv[m] + cv * ps[k, m] * Hq[m]) * pj
+                                pj = phj[m]
+                                sa += hqk[m] * pj
+                                sb += hvk[m] * pj
                             a_n[k, jj] = sa
                             b_n[k, jj] = sb
             if internal:
@@ -333,18 +354,25 @@ def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, c
                     w[k] = pos - e_rel[k]
                     wd[k] = vel - ed_rel[k]
         for a in range(n):
-            U[j, a] = u[a]
-            Ud[j, a] = ud[a]
-            Udd[j, a] = udd[a]
+            U[a, j] = u[a]
+            Ud[a, j] = ud[a]
+            Udd[a, j] = udd[a]
         for k in range(nc):
-            Wc[j, k] = w[k]
-            Fo[j, k] = Fc[k]
-            Lo[j, k] = 1.0 if flying[k] else 0.0
-        for m in range(nm):
-            Qs[j, m] = Y0[m]
+            Wc[k, j] = w[k]
+            Fo[k, j] = Fc[k]
+            Lo[k, j] = 1.0 if flying[k] else 0.0
+        for o in range(phi_out.shape[0]):
+            acc = 0.0
+            for m in range(nm):
+                acc += phi_out[o, m] * Y0[m]
+            Mo[o, j] = acc
+        if j % beam_every == 0:
+            b = j // beam_every
+            for m in range(nm):
+                Qb[b, m] = Y0[m]
         for k in range(nc):                      # the deck under each contact at the sample
             acc = 0.0
             if i >= 0 and deck[k]:
                 for m in range(nm):
                     acc += ph[k, m] * Y0[m]
-            Wb[j, k] = acc
+            Wb[k, j] = acc
