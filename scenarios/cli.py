@@ -117,6 +117,8 @@ def _main(argv: list) -> int:
         print(f"vbi: unknown command {name!r}; choose from {', '.join(COMMANDS)}", file=sys.stderr)
         return 2
     module_name, text = COMMANDS[name]
+    from .resources import reuse_freed_memory
+    reuse_freed_memory()                     # one pass after another reuses its memory
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:

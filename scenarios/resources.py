@@ -20,7 +20,8 @@ import math
 import os
 
 __all__ = ["ResourceLimit", "run_memory_bytes", "check_run_memory", "memory_limit_bytes",
-           "DEFAULT_MEMORY_GB", "DEFAULT_MAX_SWEEP_RUNS", "BYTES_PER_SAMPLE_DOF", "BASE_BYTES"]
+           "DEFAULT_MEMORY_GB", "DEFAULT_MAX_SWEEP_RUNS", "BYTES_PER_SAMPLE_DOF", "BASE_BYTES",
+           "reuse_freed_memory", "ALLOCATOR_ENV"]
 
 #: Default memory limit of one run [GiB] (each worker of a sweep runs one at a time).
 DEFAULT_MEMORY_GB = 4.0
@@ -85,3 +86,51 @@ def check_run_memory(scenario, limit_bytes: int | None = None, where: str = "the
             f"the sampling rate or the elements, or raise the limit (--memory-limit GB or "
             f"VBI_MEMORY_LIMIT_GB)")
     return need
+
+
+#: glibc allocator settings of the suite's own processes (``vbi`` and the sweep workers), as the
+#: environment variables glibc reads at start-up (the form a child process is given): arrays up
+#: to 32 MiB come from the heap, and up to 256 MiB of freed heap is kept for the next run.
+ALLOCATOR_ENV = {"MALLOC_MMAP_THRESHOLD_": str(32 * 2**20), "MALLOC_TRIM_THRESHOLD_": str(256 * 2**20)}
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3          # glibc's mallopt parameters (malloc.h)
+_allocator_tuned: bool | None = None
+
+
+def reuse_freed_memory() -> bool:
+    """Let this process's allocator keep freed memory for the next arrays (glibc only; once).
+
+    Why: a pass allocates its records and the reference engine's states anew, a few MB, and
+    glibc gives each array above its mmap threshold fresh pages from the kernel and returns them
+    when freed, so every pass pays a page fault per 4 KiB it writes. On the 2-core VM of issue 18
+    that was 1.2-1.9 ms of a 2-4 ms march, 5-6 ms of a 21 ms sweep run (measured with the
+    equivalent environment variables: 21.1 -> 15.8 ms). With ``mallopt`` the thresholds of
+    :data:`ALLOCATOR_ENV` hold instead; freed memory stays with the process (its resident size
+    stays at its peak, at most the trim threshold above it), which a worker that runs one
+    scenario after another reuses. Called by ``vbi`` and by every sweep worker, not on import:
+    a program that imports the suite keeps its own allocator settings. Settings that the
+    process was started with (the environment variables) are left as they are.
+
+    Returns
+    -------
+    bool
+        Whether the thresholds are set (False: not glibc, or the environment already sets them).
+    """
+    global _allocator_tuned
+    if _allocator_tuned is not None:
+        return _allocator_tuned
+    _allocator_tuned = False
+    if any(name in os.environ for name in ALLOCATOR_ENV):
+        return False
+    import ctypes
+    import platform
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):                 # pragma: no cover - another libc
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    _allocator_tuned = bool(
+        mallopt(_M_MMAP_THRESHOLD, int(ALLOCATOR_ENV["MALLOC_MMAP_THRESHOLD_"]))
+        and mallopt(_M_TRIM_THRESHOLD, int(ALLOCATOR_ENV["MALLOC_TRIM_THRESHOLD_"])))
+    return _allocator_tuned

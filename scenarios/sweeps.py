@@ -1037,7 +1037,9 @@ def _init_worker(parent_pid: int) -> None:
     :func:`_watch_parent`)."""
     import threading
 
+    from .resources import reuse_freed_memory
     _ignore_sigint()
+    reuse_freed_memory()
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
                      name="vbi-parent-watch").start()
 
@@ -1045,9 +1047,12 @@ def _init_worker(parent_pid: int) -> None:
 def _warm_up() -> int:
     """Import numpy, scipy and the suite in a worker and run one short pass of the paper's case
     with its estimate, so that the compiled kernels are loaded from numba's cache (about a
-    second) and scipy.signal is imported before the sweep's clock starts."""
+    second) and scipy.signal is imported before the sweep's clock starts. The worker's
+    allocator keeps freed memory for the next run (:func:`scenarios.resources.reuse_freed_memory`)."""
     import estimator  # noqa: F401
     from .model import paper
+    from .resources import reuse_freed_memory
+    reuse_freed_memory()
     sc = paper("C", seed=1, approach_length_m=1.0, departure_length_m=0.5)
     records = [_engine("reference").simulate(sc, i) for i in range(len(sc.passes))]
     _estimate_and_score(sc, records, {})
@@ -1214,11 +1219,15 @@ class DaskExecutor(_Executor):
             import dask
             # the workers' statistical profiler samples every thread each 10 ms: measurable CPU
             # stolen from 0.15 s tasks, and nothing here reads the profiles
-            # Dask's nannies export MALLOC_TRIM_THRESHOLD_, which also switches off glibc's
-            # adaptive mmap threshold: every array above 128 kB is then mmap'ed and page-faulted
-            # afresh. A run allocates many such arrays; keep them on the heap.
+            # Dask's nannies export MALLOC_TRIM_THRESHOLD_ = 64 kB, which returns freed memory
+            # at once and switches off glibc's adaptive mmap threshold: every array above 128 kB
+            # is then mmap'ed and page-faulted afresh. The workers get the allocator of the
+            # process pool's instead (scenarios.resources.ALLOCATOR_ENV; glibc ignores an mmap
+            # threshold above 32 MiB, as the 64 MiB set here before was)
+            from .resources import ALLOCATOR_ENV
             dask.config.set({"distributed.worker.profile.enabled": False,
-                             "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 64 * 2**20})
+                             **{f"distributed.nanny.pre-spawn-environ.{name}": value
+                                for name, value in ALLOCATOR_ENV.items()}})
             with _environ({"PYTHONSAFEPATH": "1"}):       # see _WORKER_ENV
                 self.cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True,

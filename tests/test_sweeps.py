@@ -5,6 +5,7 @@ import csv
 import dataclasses
 import math
 import os
+import platform
 import signal
 import subprocess
 import sys
@@ -427,3 +428,48 @@ def test_worker_warm_up_loads_the_compiled_kernels_before_the_clock():
     assert out.returncode == 0, out.stderr
     n_signatures, signal_imported, pid = out.stdout.split()
     assert int(n_signatures) >= 1 and signal_imported == "True" and int(pid) > 0
+
+
+
+_PAGE_FAULTS = r"""
+import resource, sys
+import numpy as np
+if sys.argv[1] == "tuned":
+    from scenarios.resources import reuse_freed_memory
+    print(reuse_freed_memory(), reuse_freed_memory())
+else:
+    print(None, None)
+
+def one_pass():                         # a pass's arrays: a few MB each, written, then freed
+    arrays = [np.zeros(300_000) for _ in range(8)]
+    for a in arrays:
+        a[:] = 1.0
+for _ in range(3):                      # warm-up: the heap grows once
+    one_pass()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(10):
+    one_pass()
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) // 10)
+"""
+
+
+@pytest.mark.skipif(sys.platform != "linux" or platform.libc_ver()[0] != "glibc", reason="glibc only")
+def test_the_suites_processes_keep_freed_memory_for_the_next_pass():
+    """``reuse_freed_memory`` (called by ``vbi`` and every sweep worker) makes glibc keep a
+    pass's freed arrays for the next pass: repeating a pass of 8 arrays of 2.4 MB then costs
+    (almost) no page faults, where a process left alone gets fresh pages from the kernel for
+    every pass (about 8 x 2.4 MB / 4 kB = 4,700 faults); the call is idempotent, and a process
+    started with glibc's own variables keeps them."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+
+    def faults(mode, **extra):
+        lines = subprocess.run([sys.executable, "-c", _PAGE_FAULTS, mode], capture_output=True,
+                               text=True, check=True, env=dict(env, **extra)).stdout.split("\n")
+        return lines[0], int(lines[1])
+
+    said, tuned = faults("tuned")
+    assert said == "True True"
+    _, plain = faults("plain")
+    assert tuned < 50 and plain > 2000, (tuned, plain)
+    said, kept = faults("tuned", MALLOC_TRIM_THRESHOLD_="65536")
+    assert said == "False False" and kept > 2000

@@ -118,8 +118,14 @@ def _repository() -> Path | None:
 
 
 def _child_env(**extra) -> dict:
+    """A timed child's environment: one thread per library, and the allocator settings of
+    ``vbi``'s own process (:func:`scenarios.resources.reuse_freed_memory`), so that the baseline
+    and the cold start are timed with the same allocator as this run."""
+    from scenarios.resources import ALLOCATOR_ENV
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
                MPLBACKEND="Agg")
+    for name, value in ALLOCATOR_ENV.items():
+        env.setdefault(name, value)
     env.update(extra)
     return env
 
