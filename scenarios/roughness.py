@@ -305,9 +305,15 @@ class Roughness:
         """Phases [rad] of a harmonic profile (None otherwise)."""
         return None if self._coef is None else np.angle(self._coef)
 
-    def height(self, x) -> np.ndarray:
-        """R(x) [m] at positions ``x`` [m] (any shape)."""
-        return self._evaluate(x, derivative=0)
+    def height(self, x, reuse_grid: bool = False) -> np.ndarray:
+        """R(x) [m] at positions ``x`` [m] (any shape).
+
+        ``reuse_grid``: read a uniform ``x`` off the last uniform grid this profile was
+        evaluated on where its points are every s-th of that grid's (:class:`_GridEvaluations`;
+        a run's scoring at the sensor samples, after the engine's steps), instead of a new
+        transform: the two differ by the transform's own error, about 1e-11 of R. Off by
+        default, so that a value never depends on what was evaluated before."""
+        return self._evaluate(x, derivative=0, reuse_grid=reuse_grid)
 
     def slope(self, x) -> np.ndarray:
         """R'(x) = dR/dx [-] at positions ``x`` [m] (any shape), the exact derivative."""
@@ -317,7 +323,7 @@ class Roughness:
         """Both R(x) [m] and R'(x) [-], sharing the work (one transform plan for both)."""
         return self._evaluate(x, (0, 1))
 
-    def _evaluate(self, x, derivative):
+    def _evaluate(self, x, derivative, reuse_grid: bool = False):
         """R (``derivative`` 0), R' (1), or a tuple of both for ``derivative=(0, 1)``."""
         x = np.asarray(x, dtype=float)
         if (self._spacing is not None or self._onset is not None) and isinstance(derivative, tuple):
@@ -336,7 +342,10 @@ class Roughness:
             flat = x.ravel()
             grid = _uniform_grid(flat)
             if grid is not None and flat.size * self._n.size > 20_000 and _uniform_grid(self._n):
-                outs = _harmonics_on_grid(self._n, coefs, *grid)
+                outs = _LAST_GRID.lookup(self._coef, orders, grid) if reuse_grid else None
+                if outs is None:
+                    outs = _harmonics_on_grid(self._n, coefs, *grid)
+                    _LAST_GRID.keep(self._coef, orders, grid, outs)
             else:
                 outs = [np.empty(flat.size) for _ in orders]
                 step = max(1, 2_000_000 // self._n.size)
@@ -388,6 +397,41 @@ def _uniform_grid(v: np.ndarray):
     return float(v[0]), float(step), int(v.size)
 
 
+class _GridEvaluations:
+    """The last evaluation of a harmonic profile on a uniform grid, for the next request on a
+    grid whose points are every s-th of its own (s = 1, 2, ...): an engine evaluates R and R' on
+    its step grid, and the run's scoring then asks for R at the sensor samples, every
+    ``substeps``-th step (a sweep run: 0.95 of its 15 ms). Read only on request
+    (``Roughness.height(x, reuse_grid=True)``); the points must coincide within
+    :data:`GRID_MATCH_M`; the values returned are copies of the kept ones."""
+
+    def __init__(self):
+        self._entry = None           # (coef, orders, grid, outs), replaced whole: thread-safe
+
+    def keep(self, coef, orders, grid, outs) -> None:
+        # the coefficient array itself is kept, so its id cannot be reused by another profile
+        self._entry = (coef, tuple(orders), grid, [o.copy() for o in outs])
+
+    def lookup(self, coef, orders, grid):
+        entry = self._entry
+        if entry is None or coef is not entry[0] or not set(orders) <= set(entry[1]):
+            return None
+        _, kept_orders, (x0, dx, count), outs = entry
+        y0, dy, n = grid
+        s = round(dy / dx)
+        a = round((y0 - x0) / dx)
+        if s < 1 or a < 0 or a + s * (n - 1) > count - 1:
+            return None
+        if abs(x0 + a * dx - y0) + (n - 1) * abs(s * dx - dy) > GRID_MATCH_M:
+            return None
+        rows = slice(a, a + s * (n - 1) + 1, s)
+        return [outs[kept_orders.index(d)][rows].copy() for d in orders]
+
+
+#: Largest distance [m] between a requested grid point and the kept one it is read from (R
+#: moves by R' times it: below 1e-14 m on any ISO class).
+GRID_MATCH_M = 1e-12
+_LAST_GRID = _GridEvaluations()
 _CZT_PLANS: dict = {}
 
 

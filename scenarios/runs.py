@@ -351,7 +351,7 @@ def evaluate(scenario, records, estimator: str = "paper", band_m=None, **options
     start = time.perf_counter()
     est = estimate_from_records(scenario, records, estimator=estimator, **options)
     est_wall = time.perf_counter() - start
-    true = scenario.roughness.height(est.x)
+    true = scenario.roughness.height(est.x, reuse_grid=True)    # the engine's, where it has it
     span = scenario.bridge.span_m
     metrics = {"err1": float("nan"), "err2": float("nan")}
     if np.any(true[est_pkg.on_bridge(est.x, span)]):

@@ -71,6 +71,36 @@ def test_harmonic_slope_is_the_exact_derivative_and_fast_path_matches_direct_sum
     assert np.allclose(r.slope(xs), fd, rtol=1e-6, atol=1e-9)
 
 
+def test_a_sub_grid_is_read_off_the_last_grid_only_on_request_and_equals_the_direct_sum():
+    """``height(x, reuse_grid=True)`` on every s-th point of the last uniform grid returns that
+    grid's values; they equal the direct sum of the harmonics as the transform does (1e-9 of
+    the profile's spread), and without the request a value does not depend on what was
+    evaluated before (bit-equal before and after)."""
+    r = Roughness.iso8608("C", seed=5)
+    other = Roughness.iso8608("C", seed=6)
+    x_fine = -20.0 + 0.005 * np.arange(10001)       # an engine's steps at h / 2 = 0.5 ms, 10 m/s
+    x_samples = -20.0 + 0.01 * np.arange(5001)      # the sensor samples: every 2nd step
+    fresh = r.height(x_samples)
+    fine_h, fine_s = r.height_and_slope(x_fine)
+    reused = r.height(x_samples, reuse_grid=True)
+    assert np.array_equal(reused, fine_h[::2])                    # read off the last grid
+    assert not np.array_equal(reused, fresh)                      # (another transform's rounding)
+    n, a, ph = r.n, r.amplitude, r.phase
+    direct = (a * np.cos(2 * np.pi * np.outer(x_samples, n) + ph)).sum(axis=1)
+    assert np.max(np.abs(reused - direct)) < 1e-9 * np.std(direct)
+    r.height_and_slope(x_fine)
+    assert np.array_equal(r.height(x_samples), fresh)             # not reused unless asked
+    r.height_and_slope(x_fine)
+    off = -20.0 + 0.005 * 3 + 0.015 * np.arange(3000)            # every 3rd step from step 3
+    assert np.array_equal(r.height(off, reuse_grid=True), fine_h[3:3 + 3 * 3000:3])
+    # not every s-th point of the kept grid, another profile, or beyond the grid: a new transform
+    for prof, xs in ((r, -20.0 + 0.0051 * np.arange(5001)), (other, x_samples),
+                     (r, -20.0 + 0.01 * np.arange(5002))):
+        expected = prof.height(xs)
+        r.height_and_slope(x_fine)
+        assert np.array_equal(prof.height(xs, reuse_grid=True), expected)
+
+
 def test_from_samples_interpolates_and_its_slope_is_its_derivative():
     xk = np.linspace(0, 10, 101)
     hk = 0.01 * np.sin(xk)

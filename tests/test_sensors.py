@@ -100,7 +100,10 @@ def test_run_applies_the_sensor_and_keeps_the_clean_signal():
     est = estimate_from_records(sc, recs)
     import estimator
     ref = estimator.profile_errors(est.x, est.roughness, sc.roughness.height(est.x), 25.0)
-    assert clean.metrics["err2"] == ref["err2"] and clean.metrics["err1"] == ref["err1"]
+    # the run's scoring reads the true profile off the engine's step grid (reuse_grid), a fresh
+    # transform here: the two differ by the transform's error (1e-11 of R), not by the sensor
+    assert clean.metrics["err2"] == pytest.approx(ref["err2"], rel=1e-9)
+    assert clean.metrics["err1"] == pytest.approx(ref["err1"], rel=1e-9)
     assert clean.metrics["band_m"] == [0.5, 10.0]
     assert noisy.metrics["err2_band"] > clean.metrics["err2_band"]
 
