@@ -188,6 +188,13 @@ class BeamModel:
         return q @ self.modes[0::2].T
 
 
+def _on_deck(grid: dict) -> dict:
+    """``grid`` with ``on_deck`` = (first, last) step with a contact on the deck ((-1, -1): none)."""
+    steps_on = np.flatnonzero((grid["row"] >= 0).any(axis=1))
+    grid["on_deck"] = (int(steps_on[0]), int(steps_on[-1])) if steps_on.size else (-1, -1)
+    return grid
+
+
 class ReferenceEngine(Engine):
     """The numpy/scipy Hermite-FE reference engine (see the module docstring).
 
@@ -247,9 +254,13 @@ class ReferenceEngine(Engine):
         grid = self._grid(problem, 2 * sub)
         fine = self._march(problem, 2 * sub, grid)
         if "coarse" not in grid:             # every other step (kept with the grid)
-            grid["coarse"] = {key: (np.ascontiguousarray(val[::2])
-                                    if key in ("x", "R", "vRp", "V", "row") else val)
-                              for key, val in grid.items()}
+            geo = grid["geometry"]
+            if "coarse" not in geo:
+                geo["coarse"] = _on_deck({key: (np.ascontiguousarray(geo[key][::2])
+                                                if key in ("x", "V", "row") else geo[key])
+                                          for key in ("x", "V", "row", "elem", "shp")})
+            grid["coarse"] = dict(geo["coarse"], R=np.ascontiguousarray(grid["R"][::2]),
+                                  vRp=np.ascontiguousarray(grid["vRp"][::2]))
         coarse = self._march(problem, sub, grid["coarse"])
         if fine["lift_off"].any() or coarse["lift_off"].any():
             rec = self._record(problem, fine, plain)
@@ -288,7 +299,8 @@ class ReferenceEngine(Engine):
         R, Rp = (v[geo["row_of"]] for v in problem.roughness.height_and_slope(geo["x_rows"]))
         grid = {"x": geo["x"], "R": np.ascontiguousarray(R), "V": geo["V"],
                 "vRp": np.ascontiguousarray(geo["V"] * Rp), "row": geo["row"],
-                "elem": geo["elem"], "shp": geo["shp"]}
+                "elem": geo["elem"], "shp": geo["shp"], "on_deck": geo["on_deck"],
+                "geometry": geo}
         self._last_grid = (problem.roughness, key, grid)
         return grid
 
@@ -307,9 +319,9 @@ class ReferenceEngine(Engine):
         elem, shp = beam.shape_functions_at(x_rows[deck])
         deck_row = np.full(x_rows.size, -1, dtype=np.int64)
         deck_row[deck] = np.arange(deck.size)
-        geo = {"x_rows": x_rows, "row_of": row_of, "x": x_rows[row_of],
-               "V": problem.contact_speed(t), "row": np.ascontiguousarray(deck_row[row_of]),
-               "elem": elem, "shp": shp}
+        geo = _on_deck({"x_rows": x_rows, "row_of": row_of, "x": x_rows[row_of],
+                        "V": problem.contact_speed(t), "row": np.ascontiguousarray(deck_row[row_of]),
+                        "elem": elem, "shp": shp})
         self._geometries = [(key, geo)] + self._geometries[:3]
         return geo
 
@@ -356,9 +368,9 @@ class ReferenceEngine(Engine):
         x, R = grid["x"], grid["R"]
         nc = x.shape[1]
         row = grid["row"]
-        steps_on = np.flatnonzero((row >= 0).any(axis=1))         # a contact on the deck
-        first_on = int(steps_on[0]) if steps_on.size else n_steps + 1
-        last_on = int(steps_on[-1]) if steps_on.size else -1
+        first_on, last_on = grid["on_deck"]
+        if first_on < 0:                                           # no contact on the deck
+            first_on = n_steps + 1
         nm = beam.omega.size
 
         G, Hq, Hv = self._stepper(problem, h)

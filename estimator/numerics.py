@@ -76,6 +76,16 @@ def _weights(order: int, decay_h: float) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=None)
+def _extrapolation_weights(order: int) -> np.ndarray:
+    """Weights from nodes 1..order to node 0 (Lagrange, exact for degree order - 1)."""
+    nodes = np.arange(1, order + 1, dtype=float)
+    w = np.array([np.prod([(0.0 - nodes[m]) / (nodes[j] - nodes[m]) for m in range(order) if m != j])
+                  for j in range(order)])
+    w.flags.writeable = False
+    return w
+
+
 def starts_with_jump(f, order: int = DEFAULT_ORDER) -> bool:
     """Whether the record ``f`` starts with a step its sampling does not resolve.
 
@@ -87,12 +97,13 @@ def starts_with_jump(f, order: int = DEFAULT_ORDER) -> bool:
     order = int(order)
     if f.size < 4 * order or order < 2:
         return False
-    # extrapolation weights from nodes 1..order to node 0 (Lagrange, exact for degree order - 1)
-    nodes = np.arange(1, order + 1, dtype=float)
-    w = np.array([np.prod([(0.0 - nodes[m]) / (nodes[j] - nodes[m]) for m in range(order) if m != j])
-                  for j in range(order)])
-    windows = np.lib.stride_tricks.sliding_window_view(f, order + 1)
-    resid = windows[:, 0] - windows[:, 1:] @ w
+    w = _extrapolation_weights(order)
+    # r_k = f_k - sum_j w_j f_(k+1+j), as order shifted slices (a matmul on the sliding
+    # windows copied them first: 0.37 ms a record)
+    n_res = f.size - order
+    resid = f[:n_res].copy()
+    for j in range(order):
+        resid -= w[j] * f[1 + j:1 + j + n_res]
     typical = float(np.median(np.abs(resid[1:])))
     rms = float(np.sqrt(np.mean(f * f)))
     return bool(abs(resid[0]) > max(START_JUMP_RATIO * typical, 1e-3 * rms))
