@@ -361,15 +361,16 @@ def march(sub, h, first_on, last_on, G, Hq, Hv, R, vRp, modes, elem, shp, row, c
             Wc[k, j] = w[k]
             Fo[k, j] = Fc[k]
             Lo[k, j] = 1.0 if flying[k] else 0.0
-        for o in range(phi_out.shape[0]):
-            acc = 0.0
-            for m in range(nm):
-                acc += phi_out[o, m] * Y0[m]
-            Mo[o, j] = acc
-        if j % beam_every == 0:
-            b = j // beam_every
-            for m in range(nm):
-                Qb[b, m] = Y0[m]
+        if step >= first_on:                     # (before, the bridge is at rest: zeros)
+            for o in range(phi_out.shape[0]):
+                acc = 0.0
+                for m in range(nm):
+                    acc += phi_out[o, m] * Y0[m]
+                Mo[o, j] = acc
+            if j % beam_every == 0:
+                b = j // beam_every
+                for m in range(nm):
+                    Qb[b, m] = Y0[m]
         for k in range(nc):                      # the deck under each contact at the sample
             acc = 0.0
             if i >= 0 and deck[k]:

@@ -149,13 +149,8 @@ def integrate(f, dt: float, initial: float = 0.0, decay: float = 0.0,
     if start not in STARTS:
         raise ValueError(f"start must be one of {STARTS}; got {start!r}")
     w = _weights(int(order), float(decay * dt))
-    intervals = np.arange(n - 1)
     first = 1 if start != "smooth" and n > order + 1 else 0
-    begin = np.clip(intervals - (order // 2 - 1), first, n - order)
-    offset = intervals - begin
-    if first:
-        offset[0] = order - 1             # interval 0 lies before its stencil: the extrapolation row
-    g = dt * _stencil_sums(f, w, begin, offset, order)
+    g = dt * _stencil_sums(f, w, _stencil_plan(n, int(order), first), order)
     if first and start == "trapezoid":    # interval 0: the trapezoidal rule with the decay
         w2 = _weights(2, float(decay * dt))
         g[0] = dt * (w2[0, 0] * f[0] + w2[0, 1] * f[1])
@@ -168,26 +163,45 @@ def integrate(f, dt: float, initial: float = 0.0, decay: float = 0.0,
     return y
 
 
-def _stencil_sums(f, w, begin, offset, order: int) -> np.ndarray:
-    """sum_j w[offset_i, j] f[begin_i + j] for every interval i: the edges' few intervals by
-    gathering their stencils, the interior (one offset, begin_i = i - offset) as ``order``
-    shifted slices (a gather of the (N - 1) x order stencils cost 10 times more)."""
-    n_int = begin.size
+@functools.lru_cache(maxsize=64)
+def _stencil_plan(n: int, order: int, first: int) -> tuple:
+    """Where each of the n - 1 intervals takes its stencil: the interior run [lo, hi) of
+    intervals whose stencil is centred on them (begin_i = i - (order / 2 - 1)), and for the few
+    others (the edges) their stencil's first sample and the row of the weights; cached per
+    record length, order and start (a sweep's records share them)."""
+    intervals = np.arange(n - 1)
+    begin = np.clip(intervals - (order // 2 - 1), first, n - order)
+    offset = intervals - begin
+    if first:
+        offset[0] = order - 1             # interval 0 lies before its stencil: the extrapolation row
     mid = order // 2 - 1
-    inner = np.flatnonzero((offset == mid) & (begin == np.arange(n_int) - mid))
-    g = np.empty(n_int)
+    inner = np.flatnonzero((offset == mid) & (begin == intervals - mid))
     lo, hi = (int(inner[0]), int(inner[-1]) + 1) if inner.size else (0, 0)
     if inner.size != hi - lo:                 # not one run: gather everything
         lo = hi = 0
+    edge = np.r_[0:lo, hi:n - 1]
+    plan = (lo, hi, edge, begin[edge], offset[edge])
+    for arr in plan[2:]:
+        arr.flags.writeable = False
+    return plan
+
+
+def _stencil_sums(f, w, plan, order: int) -> np.ndarray:
+    """sum_j w[offset_i, j] f[begin_i + j] for every interval i (:func:`_stencil_plan`): the
+    edges' few intervals by gathering their stencils, the interior (one offset, begin_i = i -
+    offset) as ``order`` shifted slices (a gather of the (N - 1) x order stencils cost 10 times
+    more)."""
+    lo, hi, edge, edge_begin, edge_offset = plan
+    mid = order // 2 - 1
+    g = np.empty(f.size - 1)
     if hi > lo:
         acc = w[mid, 0] * f[lo - mid:hi - mid]
         for j in range(1, order):
             acc += w[mid, j] * f[lo - mid + j:hi - mid + j]
         g[lo:hi] = acc
-    edge = np.r_[0:lo, hi:n_int]
     if edge.size:
-        stencil = f[begin[edge, None] + np.arange(order)[None, :]]
-        g[edge] = np.einsum("ij,ij->i", stencil, w[offset[edge]])
+        stencil = f[edge_begin[:, None] + np.arange(order)[None, :]]
+        g[edge] = np.einsum("ij,ij->i", stencil, w[edge_offset])
     return g
 
 
