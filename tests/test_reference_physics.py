@@ -253,3 +253,27 @@ def test_richardson_record_is_the_combination_of_the_two_plain_runs():
         assert np.allclose(val, want, rtol=0, atol=1e-10 * max(np.abs(want).max(), 1e-300)), key
     # and it differs from the fine run by an O(h^2) correction, not by nothing
     assert not np.allclose(ext.acc, fine.acc, rtol=0, atol=1e-5 * np.abs(fine.acc).max())
+
+
+def test_runs_over_other_profiles_share_the_grid_and_vehicle_step_and_give_each_own_record():
+    """The engine keeps the road-independent part of its step grid and the vehicle's step
+    matrices between passes (a sweep's runs over other profiles and masses): a pass simulated
+    after others on the same grid equals, to the last bit, the same pass simulated by a fresh
+    engine, and a profile's record is not another's (the road is per profile)."""
+    cases = [scenarios.paper("C", seed=s) for s in (1, 2, 3)]
+    shared = ReferenceEngine()
+    recs = [[shared.simulate(sc, i) for i in range(2)] for sc in cases]
+    assert len(shared._geometries) == 1                       # one grid key for all of them
+    for sc, got in zip(cases, recs):
+        for i, rec in enumerate(got):
+            want = ReferenceEngine().simulate(sc, i)
+            for key in ("acc", "x"):
+                assert np.array_equal(getattr(rec, key), getattr(want, key)), key
+            for key, val in want.truth.items():
+                assert np.array_equal(rec.truth[key], val), key
+    assert not np.allclose(recs[0][0].acc, recs[1][0].acc)
+    # the records own their channels: writing into one leaves the engine's grid and the next
+    # pass alone
+    recs[0][0].truth["contact_x/wheel"][:] = 0.0
+    again = shared.simulate(cases[0], 0)
+    assert np.array_equal(again.x, ReferenceEngine().simulate(cases[0], 0).x)

@@ -6,7 +6,9 @@ implementation issue 18 compares against), exported with ``git archive`` from th
 this suite runs from and timed in a child process on the same machine, so that every ratio is
 between two figures taken minutes apart under the same load. Also: the cold start of the
 compiled kernels (an empty numba cache, then the filled one), a sweep of ``--sweep-runs`` runs
-on the process pool and on a Dask LocalCluster, and the load average before and after.
+on the process pool and on a Dask LocalCluster, and the load average before and after. The
+reference engine's sprung-mass, golden-car and two-axle passes are timed in turn, one of each
+per round, so that their ratios compare passes timed under the same load.
 """
 
 from __future__ import annotations
@@ -93,6 +95,22 @@ def _times(fn, repeats):
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times), min(times)
+
+
+def _interleaved_times(fns: dict, repeats: int) -> dict:
+    """{name: (median, best)} wall times [s] of each of ``fns`` over ``repeats`` rounds, one
+    call of each per round after one warm-up each: figures whose ratio is quoted see the
+    machine in the same state (on a shared VM a process's speed changes by tens of per cent
+    from one minute to the next)."""
+    for fn in fns.values():
+        fn()
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: (statistics.median(t), min(t)) for name, t in times.items()}
 
 
 def _median_time(fn, repeats):
@@ -323,10 +341,19 @@ def run(args) -> int:
                     if name == "reference":
                         base_ref = r["median_s"]
         now = {}
+        vehicles = ("golden-car", "vbi2d-two-axle")
+        if "reference" in names:          # the sprung-mass pass and the vehicles', interleaved
+            ref = engines.get("reference")
+            passes = {"reference": sc, **{v: dataclasses.replace(sc, vehicle=preset(v)) for v in vehicles}}
+            interleaved = _interleaved_times(
+                {k: (lambda s=s: ref.simulate(s, 0)) for k, s in passes.items()}, args.repeats)
         for name in names:
             eng = engines.get(name)
             reps = args.repeats if name == "reference" else max(1, min(args.repeats, 3))
-            median, best = _times(lambda: eng.simulate(sc, 0), reps)
+            if name == "reference":
+                median, best = interleaved["reference"]
+            else:
+                median, best = _times(lambda: eng.simulate(sc, 0), reps)
             row = {"figure": f"one paper pass, {name}", "seconds": median, "best_s": best}
             now[name] = row
             rows.append(row)
@@ -350,11 +377,10 @@ def run(args) -> int:
                    "seconds": median, "best_s": best}
             _ratio(row, base_ref, "x the baseline's reference")
             rows.append(row)
-        eng = engines.get("reference")
-        for vname in ("golden-car", "vbi2d-two-axle"):
-            sv = dataclasses.replace(sc, vehicle=preset(vname))
-            median, best = _times(lambda: eng.simulate(sv, 0), args.repeats)
-            row = {"figure": f"one {vname} pass, reference", "seconds": median, "best_s": best}
+        for vname in vehicles if "reference" in names else ():
+            median, best = interleaved[vname]
+            row = {"figure": f"one {vname} pass, reference", "seconds": median, "best_s": best,
+                   "timed": "in turn with the sprung-mass pass"}
             _ratio(row, now["reference"]["seconds"], "x the sprung-mass pass", 1.5)
             rows.append(row)
         if not args.skip_cold_start:
