@@ -378,7 +378,8 @@ class ReferenceEngine(Engine):
         conv_v = V if phys.convective_term else np.zeros_like(V)
 
         vs = self._vehicle_step(veh, h, g)
-        Mv, Cv, Kv, Ac, kc, cc, W = vs["M"], vs["C"], vs["K"], vs["A"], vs["k"], vs["c"], vs["W"]
+        Mv, Cv, Kv = veh.mass, veh.damping, veh.stiffness
+        Ac, kc, cc, W = vs["A"], vs["k"], vs["c"], vs["W"]
         vRp = grid["vRp"]
 
         Y = np.zeros((2, nm))                          # bridge modal (q, q'), at rest
@@ -448,7 +449,7 @@ class ReferenceEngine(Engine):
         with np.errstate(divide="ignore", invalid="ignore"):
             relax_a = np.where(cc > 0, (cc / h - kc / 2) / (cc / h + kc / 2), 0.0)
             relax_b = np.where(cc > 0, W / (cc / h + kc / 2), W / kc)
-        out = {"M": Mv, "C": Cv, "K": Kv, "A": Ac, "k": kc, "c": cc, "W": W, "SAt": SAt,
+        out = {"A": Ac, "k": kc, "c": cc, "W": W, "SAt": SAt,
                "SC": S @ Cv, "SK": S @ Kv, "internal": bool(np.any(Cv) or np.any(Kv)),
                "base_lhs": np.eye(nc) + kc[:, None] * (bh * P) + cc[:, None] * (gh * P),
                "relax_a": relax_a, "relax_b": relax_b}

@@ -88,13 +88,7 @@ def add_arguments(p):
 
 def _times(fn, repeats):
     """(median, best) wall time [s] of ``fn`` over ``repeats`` runs after one warm-up."""
-    fn()                                   # warm-up (imports, caches)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), min(times)
+    return _interleaved_times({"fn": fn}, repeats)["fn"]
 
 
 def _interleaved_times(fns: dict, repeats: int) -> dict:
@@ -103,7 +97,7 @@ def _interleaved_times(fns: dict, repeats: int) -> dict:
     machine in the same state (on a shared VM a process's speed changes by tens of per cent
     from one minute to the next)."""
     for fn in fns.values():
-        fn()
+        fn()                               # warm-up (imports, caches)
     times = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
