@@ -28,7 +28,7 @@ def check_band(band_m, dx_m: float | None = None) -> tuple[float, float]:
     return lo, hi
 
 
-def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
+def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4, method: str = "numpy") -> np.ndarray:
     """Keep the wavelengths in ``band_m`` of a profile sampled uniformly along ``x`` [m].
 
     The least-squares straight line over the whole window is removed first (so the operator
@@ -36,7 +36,9 @@ def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
     then a zero-phase Butterworth band-pass of ``order`` (forward and backward) is applied.
     Apply the same operator, on the same window, to an estimate and to the truth before
     comparing them. ``profile`` may also hold several profiles along ``x`` as rows (shape
-    (..., len(x))): each row is band-limited alike, in one pass of the filter.
+    (..., len(x))): each row is band-limited alike, in one pass of the filter. ``method``
+    picks the filter's backend (:func:`estimator.filters.sosfiltfilt`: "numpy", or "numba" in
+    a process that has loaded numba already).
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(profile, dtype=float)
@@ -51,7 +53,8 @@ def band_limit(x, profile, band_m=DEFAULT_BAND_M, order: int = 4) -> np.ndarray:
     y = y - (y @ xc / np.dot(xc, xc))[..., None] * xc
     nyq = 0.5 / dx
     sos = _butter(int(order), 1.0 / hi / nyq, min(1.0 / lo / nyq, 0.99)).copy()
-    return sosfiltfilt(sos, y, padtype="odd", padlen=min(y.shape[-1] - 1, int(3 * hi / dx)))
+    return sosfiltfilt(sos, y, padtype="odd", padlen=min(y.shape[-1] - 1, int(3 * hi / dx)),
+                       method=method)
 
 
 def band_gain(band_m, dx_m: float, wavenumber, order: int = 4) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Butterworth band-pass design and IIR filtering in numpy alone (no scipy.signal).
+"""Butterworth band-pass design and IIR filtering without scipy.signal.
 
 Importing ``scipy.signal`` costs more (about 0.65 s, it pulls in scipy.stats) than a whole
 ``vbi estimate``; the estimator needs only a few of its functions, re-implemented here to
@@ -11,6 +11,10 @@ floating-point precision:
   scaled by the first sample, forward then backward);
 * :func:`lfilter` -- ``scipy.signal.lfilter(b, a, x)`` with a zero initial state, for filters of
   order <= 2.
+
+:func:`sosfiltfilt` can also run the sections compiled (``method="numba"``:
+``estimator.filters_kernel``, scipy's own direct form, imported on first use), for processes
+that have loaded numba already, where it is seven times faster.
 
 Filtering is vectorized (no Python loop per sample). A second-order section with complex poles
 p, conj(p) is split into partial fractions, y = q u + 2 Re(c v) with v_n = p v_(n-1) + u_n;
@@ -452,8 +456,40 @@ def _ext_into(x, n, padtype, out):
     return out
 
 
-def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int | None = None):
-    """Zero-phase forward-backward filtering, as ``scipy.signal.sosfiltfilt``."""
+#: The backends of :func:`sosfiltfilt` (its ``method``).
+FILTFILT_METHODS = ("numpy", "numba")
+
+
+@functools.lru_cache(maxsize=None)
+def _filtfilt_kernel():
+    """``estimator.filters_kernel.filtfilt_rows``, imported on first use: numba's import and its
+    first cached function cost about 0.4 s in a process that has not loaded numba already."""
+    from .filters_kernel import filtfilt_rows
+    return filtfilt_rows
+
+
+@functools.lru_cache(maxsize=256)
+def _coefficient_rows(sections):
+    """b0 b1 b2 a1 a2 (a0 = 1) of each section, as the compiled kernel reads them."""
+    rows = np.array([[*sec.b, sec.a[1], sec.a[2]] for sec in sections])
+    rows.setflags(write=False)
+    return rows
+
+
+def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int | None = None,
+                method: str = "numpy"):
+    """Zero-phase forward-backward filtering, as ``scipy.signal.sosfiltfilt``.
+
+    ``method`` picks the backend: "numpy" (the recurrences of this module) or "numba" (the
+    sections compiled in scipy's direct form, ``estimator.filters_kernel``: about seven times
+    faster, 0.21 against 1.45 ms on two padded 8,000-sample rows, but numba's import and first
+    call cost about 0.4 s in a process that has not loaded it; the suite's scoring uses it, as
+    its processes run the engines, which load numba). Both equal scipy to the filter's
+    conditioning (1e-11 of the peak on a 0.0008-0.98 band of order 4, where scipy with its
+    sections in reverse order differs from scipy by 4e-12; 1e-12 on the 0.5-10 m band at
+    0.01 m), and each other to the same."""
+    if method not in FILTFILT_METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, FILTFILT_METHODS))}; got {method!r}")
     sos = np.asarray(sos, dtype=float)
     x = np.asarray(x, dtype=float)
     if padtype not in ("even", "odd", "constant", None):
@@ -471,10 +507,16 @@ def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int
     # three work arrays: the padded record, then the sections' outputs, each written into one
     # the running input does not use
     w0, w1, w2 = (_work(f"sosfiltfilt{k}", shape) for k in range(3))
-    ext = _ext_into(xm, edge, padtype, w0) if edge > 0 else xm
-    y = _cascade(sections, ext, ext[..., 0], (w1, w2))
-    free = (w0, w2) if y is w1 else (w0, w1)
-    y = _cascade(sections, y[..., ::-1], y[..., -1], free)[..., ::-1]
+    if method == "numba":                   # the padded rows, forward then backward
+        ext = _ext_into(xm, edge, padtype, w0)
+        _filtfilt_kernel()(_coefficient_rows(sections), ext.reshape(-1, shape[-1]),
+                           w1.reshape(-1, shape[-1]))
+        y = w1
+    else:
+        ext = _ext_into(xm, edge, padtype, w0) if edge > 0 else xm
+        y = _cascade(sections, ext, ext[..., 0], (w1, w2))
+        free = (w0, w2) if y is w1 else (w0, w1)
+        y = _cascade(sections, y[..., ::-1], y[..., -1], free)[..., ::-1]
     if edge > 0:
         y = y[..., edge:-edge]
     return np.moveaxis(y.copy(), -1, axis)            # a copy: y is a view of a work array

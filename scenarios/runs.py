@@ -280,7 +280,9 @@ def band_metrics(x, estimated, true, span_m: float, band_m) -> dict:
     import estimator as est_pkg
 
     lo, hi = est_pkg.check_band(band_m)
-    a, b = est_pkg.band_limit(x, np.vstack([estimated, true]), (lo, hi))   # one filter pass
+    # one filter pass over both rows, compiled: the scoring runs where an engine ran (numba is
+    # loaded), and the numpy recurrences were 1.3 ms of a 12 ms sweep run
+    a, b = est_pkg.band_limit(x, np.vstack([estimated, true]), (lo, hi), method="numba")
     errs = est_pkg.profile_errors(x, a, b, span_m)
     return {"err1_band": errs["err1"], "err2_band": errs["err2"], "band_m": [lo, hi]}
 

@@ -1,4 +1,4 @@
-"""estimator.filters (numpy only) against scipy.signal, and robust.py's numpy replacements of
+"""estimator.filters (numpy, and its compiled zero-phase filtering) against scipy.signal, and robust.py's numpy replacements of
 scipy.linalg.expm, scipy.signal.bilinear and scipy.optimize's Nelder-Mead."""
 
 import math
@@ -20,6 +20,14 @@ def rel(a, b):
     return float(np.max(np.abs(np.asarray(a) - b)) / np.max(np.abs(b)))
 
 
+@pytest.fixture(params=["numpy", "numba"])
+def method(request):
+    """Both backends of sosfiltfilt. A narrow band's sections amplify rounding (scipy with its
+    sections in reverse order differs from scipy by 4e-12 on (0.0008, 0.98), order 4; numba
+    1.4e-11, numpy 2e-11), so both are held to TOL."""
+    return request.param
+
+
 @pytest.mark.parametrize("order", [1, 2, 3, 4, 5, 6, 8])
 @pytest.mark.parametrize("band", [(0.002, 0.04), (0.002, 0.99), (0.1, 0.3), (0.3, 0.31), (0.0008, 0.98)])
 def test_butter_bandpass_sos_equals_scipy(order, band):
@@ -32,27 +40,31 @@ def test_butter_bandpass_sos_equals_scipy(order, band):
 @pytest.mark.parametrize("order", [1, 2, 4, 6])
 @pytest.mark.parametrize("band", [(0.002, 0.04), (0.1, 0.3), (0.0008, 0.98)])
 @pytest.mark.parametrize("padtype", ["odd", "even", "constant", None])
-def test_sosfiltfilt_random_data(order, band, padtype):
+def test_sosfiltfilt_random_data(order, band, padtype, method):
     rng = np.random.default_rng(order)
     x = rng.standard_normal(3001) + 0.3
     sos = signal.butter(order, list(band), btype="bandpass", output="sos")
     for padlen in (None, 900):
         ref = signal.sosfiltfilt(sos, x, padtype=padtype, padlen=padlen)
-        assert rel(filters.sosfiltfilt(sos, x, padtype=padtype, padlen=padlen), ref) <= TOL
+        assert rel(filters.sosfiltfilt(sos, x, padtype=padtype, padlen=padlen, method=method), ref) <= TOL
 
 
-def test_sosfiltfilt_axis_and_errors():
+def test_sosfiltfilt_axis_and_errors(method):
     rng = np.random.default_rng(3)
     x = rng.standard_normal((3, 500))
     sos = signal.butter(4, [0.05, 0.3], btype="bandpass", output="sos")
-    assert rel(filters.sosfiltfilt(sos, x), signal.sosfiltfilt(sos, x)) <= TOL
-    assert rel(filters.sosfiltfilt(sos, x.T, axis=0), signal.sosfiltfilt(sos, x.T, axis=0)) <= TOL
+    assert rel(filters.sosfiltfilt(sos, x, method=method), signal.sosfiltfilt(sos, x)) <= TOL
+    assert rel(filters.sosfiltfilt(sos, x.T, axis=0, method=method), signal.sosfiltfilt(sos, x.T, axis=0)) <= TOL
+    cube = rng.standard_normal((2, 3, 400))                 # several leading dimensions, a view
+    assert rel(filters.sosfiltfilt(sos, cube[:, ::-1], method=method), signal.sosfiltfilt(sos, cube[:, ::-1])) <= TOL
     with pytest.raises(ValueError, match="padlen"):
-        filters.sosfiltfilt(sos, x[0], padlen=500)
+        filters.sosfiltfilt(sos, x[0], padlen=500, method=method)
+    with pytest.raises(ValueError, match="method must be one of 'numpy', 'numba'; got 'cython'"):
+        filters.sosfiltfilt(sos, x, method="cython")
 
 
 @pytest.mark.parametrize("band_m", [(0.5, 10.0), (0.5, 25.0)])
-def test_the_band_limit_filters(band_m):
+def test_the_band_limit_filters(band_m, method):
     """The bands used (dx = 0.01 m, order 4) on a roughness-like (red) record."""
     dx = 0.01
     rng = np.random.default_rng(7)
@@ -64,7 +76,14 @@ def test_the_band_limit_filters(band_m):
                                rtol=1e-13, atol=1e-300)    # as test_butter_bandpass_sos_equals_scipy
     padlen = min(y.size - 1, int(3 * band_m[1] / dx))
     ref = signal.sosfiltfilt(sos, y, padtype="odd", padlen=padlen)
-    assert rel(filters.sosfiltfilt(sos, y, padtype="odd", padlen=padlen), ref) <= TOL
+    assert rel(filters.sosfiltfilt(sos, y, padtype="odd", padlen=padlen, method=method), ref) <= TOL
+    from estimator import band_limit                   # the same through band_limit, as rows
+    x = np.arange(y.size) * dx
+    rows = np.vstack([y, -2 * y])
+    got = band_limit(x, rows, band_m, method=method)
+    line = np.polyval(np.polyfit(x, y, 1), x)
+    ref = signal.sosfiltfilt(sos, y - line, padtype="odd", padlen=padlen)
+    assert rel(got[0], ref) <= TOL and rel(got[1], -2 * ref) <= TOL
 
 
 LFILTERS = [
@@ -112,7 +131,7 @@ def test_lfilter_rows_axis_and_uncached(b, a):
     np.testing.assert_array_equal(filters.lfilter(b, a, x, cache=False), filters.lfilter(b, a, x))
 
 
-def test_sosfiltfilt_results_do_not_share_the_work_arrays():
+def test_sosfiltfilt_results_do_not_share_the_work_arrays(method):
     """sosfiltfilt reuses per-thread work arrays: its results must not alias them, and threads
     must not share them."""
     import threading
@@ -121,16 +140,16 @@ def test_sosfiltfilt_results_do_not_share_the_work_arrays():
     rng = np.random.default_rng(6)
     xs = [rng.standard_normal(3001) for _ in range(8)]
     refs = [signal.sosfiltfilt(sos, x, padlen=900) for x in xs]
-    first = filters.sosfiltfilt(sos, xs[0], padlen=900)
+    first = filters.sosfiltfilt(sos, xs[0], padlen=900, method=method)
     kept = first.copy()
-    second = filters.sosfiltfilt(sos, xs[1], padlen=900)
+    second = filters.sosfiltfilt(sos, xs[1], padlen=900, method=method)
     assert not np.shares_memory(first, second)
     np.testing.assert_array_equal(first, kept)
     got = [None] * len(xs)
 
     def work(i):
         for _ in range(5):
-            got[i] = filters.sosfiltfilt(sos, xs[i], padlen=900)
+            got[i] = filters.sosfiltfilt(sos, xs[i], padlen=900, method=method)
 
     threads = [threading.Thread(target=work, args=(i,)) for i in range(len(xs))]
     for t in threads:
