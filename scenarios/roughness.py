@@ -466,6 +466,8 @@ def _harmonics_on_grid(n: np.ndarray, coefs, x0: float, dx: float, count: int) -
         m = min(block, count - start)
         plan, tail = _czt_plan(n.size, m, dn * dx, n0 * dx, w)
         shift = np.exp(2j * np.pi * n * (x0 + start * dx))   # to the block's first point
-        for out, coef in zip(outs, coefs):
-            out[start:start + m] = (plan(coef * shift) * tail).real
+        # every coefficient vector in one transform (rows of one batch of FFTs)
+        block_values = (plan(np.stack([coef * shift for coef in coefs])) * tail).real
+        for out, values in zip(outs, block_values):
+            out[start:start + m] = values
     return outs
