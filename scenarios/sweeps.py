@@ -1224,8 +1224,17 @@ class DaskExecutor(_Executor):
             # is then mmap'ed and page-faulted afresh. The workers get the allocator of the
             # process pool's instead (scenarios.resources.ALLOCATOR_ENV; glibc ignores an mmap
             # threshold above 32 MiB, as the 64 MiB set here before was)
+            # The scheduler runs in this process, beside the sweep's own loop: its periodic work
+            # cost 0.10 cores of the 2 against the process pool's 0.025 (measured: 4,000 runs).
+            # Work stealing only moves the few queued batches between workers (at most 4 per
+            # worker are in flight), the system monitor feeds the dashboard, which is off, and
+            # the 20 ms tick of every process only warns of a blocked event loop: without them
+            # 0.075 cores, the throughput 0.96 of the pool's instead of 0.92-0.95
             from .resources import ALLOCATOR_ENV
-            dask.config.set({"distributed.worker.profile.enabled": False,
+            dask.config.set({"distributed.scheduler.work-stealing": False,
+                             "distributed.admin.system-monitor.interval": "5s",
+                             "distributed.admin.tick.interval": "1s",
+                             "distributed.worker.profile.enabled": False,
                              **{f"distributed.nanny.pre-spawn-environ.{name}": value
                                 for name, value in ALLOCATOR_ENV.items()}})
             with _environ({"PYTHONSAFEPATH": "1"}):       # see _WORKER_ENV
