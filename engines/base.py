@@ -100,15 +100,21 @@ class Record:
         missing = [k for k in TRUTH_CHANNELS if k not in self.truth]
         if missing:
             raise EngineError(f"{self.meta.get('engine')}: truth channels {missing} are missing")
-        for name, arr in [("x", self.x), ("acc", self.acc)] + series + [
-                (f"channels[{k}]", v) for k, v in self.channels.items()]:
-            arr = np.asarray(arr)
-            if arr.shape != (n,):
-                raise EngineError(f"{self.meta.get('engine')}: channel {name} has shape {arr.shape}, expected ({n},)")
-            if not np.all(np.isfinite(arr)):
-                bad = int(np.argmax(~np.isfinite(arr)))
-                raise EngineError(f"{self.meta.get('engine')}: channel {name} is not finite from "
-                                  f"t = {self.t[bad]:.4f} s (the simulation went unstable)")
+        # 0 x = 0 for every finite x and NaN for inf and NaN: a channel's dot with zeros is NaN
+        # exactly when one of its samples is not finite (one pass and no temporary per channel;
+        # a record has dozens of channels)
+        zeros = np.zeros(n)
+        with np.errstate(invalid="ignore"):
+            for name, arr in [("x", self.x), ("acc", self.acc)] + series + [
+                    (f"channels[{k}]", v) for k, v in self.channels.items()]:
+                arr = np.asarray(arr)
+                if arr.shape != (n,):
+                    raise EngineError(f"{self.meta.get('engine')}: channel {name} has shape "
+                                      f"{arr.shape}, expected ({n},)")
+                if not np.isfinite(np.dot(arr, zeros)):
+                    bad = int(np.argmax(~np.isfinite(arr)))
+                    raise EngineError(f"{self.meta.get('engine')}: channel {name} is not finite "
+                                      f"from t = {self.t[bad]:.4f} s (the simulation went unstable)")
         return self
 
     @classmethod

@@ -155,6 +155,22 @@ def test_record_channels_and_metadata():
     assert np.allclose(rec.truth["contact_force"], -m * GRAVITY - m * rec.acc)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_record_check_names_the_first_channel_and_time_that_is_not_finite(bad):
+    rec = engines.get("reference").simulate(scenarios.paper("A", seed=2), 0)
+    assert rec.check() is rec
+    huge = dataclasses.replace(rec, truth=dict(rec.truth, vehicle_disp=np.full(rec.t.size, 1.7e308)))
+    assert huge.check() is huge                        # large but finite is not an error
+    broken = dict(rec.truth, contact_force=rec.truth["contact_force"].copy())
+    broken["contact_force"][1234] = bad
+    with pytest.raises(engines.EngineError, match=r"channel contact_force is not finite from "
+                                                  rf"t = {rec.t[1234]:.4f} s"):
+        dataclasses.replace(rec, truth=broken).check()
+    short = dict(rec.truth, midspan_disp=rec.truth["midspan_disp"][:-1])
+    with pytest.raises(engines.EngineError, match=r"channel midspan_disp has shape"):
+        dataclasses.replace(rec, truth=short).check()
+
+
 def test_unknown_engine_and_bad_pass_index():
     with pytest.raises(ValueError, match="engine must be one of"):
         engines.get("nope")
