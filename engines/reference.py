@@ -396,13 +396,12 @@ class ReferenceEngine(Engine):
             phi0[on0] = beam.shapes_at(x[0][on0])[0]
             fprev = np.ascontiguousarray(np.stack([Hq, Hv]) * (F @ phi0))
         n_out = t_sensor.size
-        # the vehicle's and the contacts' channels as rows (samples along the row)
-        U, Ud, Udd = (np.zeros((veh.n_dof, n_out)) for _ in range(3))
-        Wc, Fo, Lo = (np.zeros((nc, n_out)) for _ in range(3))
-        U[:, 0], Ud[:, 0], Udd[:, 0], Wc[:, 0], Fo[:, 0] = u, ud, udd, w, -W + f
-        Wb = np.zeros((nc, n_out))
-        if first_on == 0:
-            Wb[:, 0] = phi0 @ Y[0]
+        # the vehicle's and the contacts' channels as rows (samples along the row); the march
+        # writes every sample after the first, so they are not zeroed first
+        U, Ud, Udd = (np.empty((veh.n_dof, n_out)) for _ in range(3))
+        Wc, Fo, Lo, Wb = (np.empty((nc, n_out)) for _ in range(4))
+        U[:, 0], Ud[:, 0], Udd[:, 0], Wc[:, 0], Fo[:, 0], Lo[:, 0] = u, ud, udd, w, -W + f, 0.0
+        Wb[:, 0] = phi0 @ Y[0] if first_on == 0 else 0.0
         # the deck's displacement at its midspan and every span's middle at every sample, the
         # modal states only at the beam channel's samples (the bridge starts at rest: row 0 is 0)
         phi_out = beam.output_shapes
