@@ -10,8 +10,9 @@ scaled cumulative sums (``estimator.filters``), about seven times slower than th
 (0.21 against 1.45 ms for two 8,000-sample padded rows of the 0.5-10 m band, order 4).
 
 The module imports numba, which with the first call of a cached function costs about 0.4 s:
-:mod:`estimator.filters` imports it on the first ``sosfiltfilt(..., method="numba")`` only. The machine code is cached beside this file (numba's
-``cache=True``, or under ``NUMBA_CACHE_DIR``).
+:mod:`estimator.filters` imports it on the first ``sosfiltfilt(..., method="numba")`` only.
+The machine code is cached beside this file (numba's ``cache=True``, or under
+``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations

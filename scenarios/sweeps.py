@@ -1229,7 +1229,7 @@ class DaskExecutor(_Executor):
             # Work stealing only moves the few queued batches between workers (at most 4 per
             # worker are in flight), the system monitor feeds the dashboard, which is off, and
             # the 20 ms tick of every process only warns of a blocked event loop: without them
-            # 0.075 cores, the throughput 0.96 of the pool's instead of 0.92-0.95
+            # 0.075 cores, and vbi bench's 10,000 runs 0.94 of the pool's throughput (was 0.92)
             from .resources import ALLOCATOR_ENV
             dask.config.set({"distributed.scheduler.work-stealing": False,
                              "distributed.admin.system-monitor.interval": "5s",
