@@ -293,3 +293,21 @@ def test_runs_over_other_profiles_share_the_grid_and_vehicle_step_and_give_each_
     recs[0][0].truth["contact_x/wheel"][:] = 0.0
     again = shared.simulate(cases[0], 0)
     assert np.array_equal(again.x, ReferenceEngine().simulate(cases[0], 0).x)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_the_kernels_small_solve_equals_numpy(n):
+    """The contact-force solve of the compiled march (closed form for one and two contacts,
+    pivoted elimination beyond) against numpy's LU, on random systems and on one whose first
+    pivot is zero."""
+    from engines.reference_kernel import _solve_small
+    rng = np.random.default_rng(n)
+    systems = [np.eye(n) + 0.3 * rng.standard_normal((n, n)) for _ in range(20)]
+    if n > 1:
+        systems.append(np.roll(np.eye(n), 1, axis=1) + np.diag(np.r_[0.0, np.full(n - 1, 0.5)]))
+    for lhs in systems:
+        rhs = rng.standard_normal(n)
+        out = np.empty(n)
+        _solve_small(lhs.copy(), rhs.copy(), out)
+        ref = np.linalg.solve(lhs, rhs)
+        assert np.max(np.abs(out - ref)) <= 1e-12 * np.max(np.abs(ref)) * np.linalg.cond(lhs)
