@@ -413,8 +413,8 @@ def _sections(sos_bytes, n_sections):
 
 def _plan(sos):
     sos = np.ascontiguousarray(sos, dtype=float)
-    if sos.ndim != 2 or sos.shape[1] != 6:
-        raise ValueError("sos must have shape (n_sections, 6)")
+    if sos.ndim != 2 or sos.shape[1] != 6 or sos.shape[0] < 1:
+        raise ValueError(f"sos must have shape (n_sections, 6) with n_sections >= 1; got {sos.shape}")
     return _sections(sos.tobytes(), sos.shape[0])
 
 
@@ -497,7 +497,8 @@ def sosfiltfilt(sos, x, axis: int = -1, padtype: str | None = "odd", padlen: int
                          "padtype must be 'even', 'odd', 'constant', or None.")
     n_sections = sos.shape[0]
     ntaps = 2 * n_sections + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
-    edge = 0 if padtype is None else (ntaps * 3 if padlen is None else int(padlen))
+    # a negative padlen pads nothing, as in scipy
+    edge = 0 if padtype is None else max(0, ntaps * 3 if padlen is None else int(padlen))
     xm = np.moveaxis(x, axis, -1)
     if xm.shape[-1] <= edge:
         raise ValueError(f"The length of the input vector x must be greater than padlen, "

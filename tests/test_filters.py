@@ -61,6 +61,10 @@ def test_sosfiltfilt_axis_and_errors(method):
         filters.sosfiltfilt(sos, x[0], padlen=500, method=method)
     with pytest.raises(ValueError, match="method must be one of 'numpy', 'numba'; got 'cython'"):
         filters.sosfiltfilt(sos, x, method="cython")
+    with pytest.raises(ValueError, match=r"n_sections >= 1; got \(0, 6\)"):
+        filters.sosfiltfilt(np.zeros((0, 6)), x, method=method)
+    # a negative padlen pads nothing, as in scipy
+    assert rel(filters.sosfiltfilt(sos, x, padlen=-1, method=method), signal.sosfiltfilt(sos, x, padlen=0)) <= TOL
 
 
 @pytest.mark.parametrize("band_m", [(0.5, 10.0), (0.5, 25.0)])
